@@ -10,7 +10,8 @@ The naive method is what a straightforward implementation does: for every
 error source, build the error model along the trajectory, augment the 9+1
 error states with that source's parameters (or shaping-filter states), and
 propagate P = Phi P Phi^T + Qd with a fresh scipy matrix exponential of the
-Van Loan block at every step.  It is timed on
+Van Loan block at every step.  It is timed building the error model once per
+run (as a per-source script would) and, more strictly, once for all runs.  It is timed on
 a leading stretch of the case and extrapolated linearly in the number of steps
 (the per-step cost is constant); the stretch is printed.
 
@@ -34,9 +35,10 @@ from covana.strapdown import BaroLoop
 from covana.trajectory import scenario
 
 
-def naive_budget(path, sensor, dt_s, n_steps, baro, by="group"):
+def naive_budget(path, sensor, dt_s, n_steps, baro, by="group", shared_model=False):
     """Per-source augmented covariance, one fresh expm per step and source
-    (``by="axis"``: every parameter is a source of its own, as in ``--by axis``)."""
+    (``by="axis"``: every parameter is a source of its own, as in ``--by axis``).
+    Each run builds the error model along the path, unless ``shared_model``."""
     src = SourceSet(sensor, include_zero=False)
     grid = _model_grid(path.duration_s, dt_s, None)[: n_steps + 1]
     n = 10
@@ -45,8 +47,10 @@ def naive_budget(path, sensor, dt_s, n_steps, baro, by="group"):
                            earth=WGS84)
     groups = src.groups(by)
     out = {}
+    model = (lambda: _step_averages(path, grid[:-1], grid[1:], src, baro, WGS84))
+    shared = model() if shared_model else None
     for name, idx in groups.items():  # one propagation per source group, each from scratch
-        F, GB, Gm = _step_averages(path, grid[:-1], grid[1:], src, baro, WGS84)
+        F, GB, Gm = shared if shared_model else model()
         m = len(idx)
         N = n + m
         P = np.zeros((N, N))
@@ -63,7 +67,7 @@ def naive_budget(path, sensor, dt_s, n_steps, baro, by="group"):
             P = Phi @ P @ Phi.T
         out[name] = P[:n, :n]
     if src.noise:
-        F, GB, Gm = _step_averages(path, grid[:-1], grid[1:], src, baro, WGS84)
+        F, GB, Gm = shared if shared_model else model()
         Fa, Qc = _noise_blocks(src.noise, F, Gm)
         P0 = _noise_P0(src.noise, n)
         na = n + 3
@@ -94,16 +98,19 @@ def timed(fn, repeat=1):
 
 def case(label, path, sensor, dt_s, times, naive_steps, baro, full_naive):
     K = len(_model_grid(path.duration_s, dt_s, None)) - 1
-    t_engine, a = timed(lambda: budget(analyse(path, sensor, times_s=times, dt_s=dt_s, baro=baro)), repeat=2)
+    run = (lambda: budget(analyse(path, sensor, times_s=times, dt_s=dt_s, baro=baro)))
+    run()  # warm-up: loads the compiled recursions (numba's cache) and fills caches
+    t_engine, a = timed(run, repeat=3)
     ns = K if full_naive else min(K, naive_steps)
     how = "measured" if ns == K else f"extrapolated from {ns} of {K} steps"
     print(f"{label}")
-    print(f"  model steps          : {K} x {dt_s:g} s")
-    print(f"  covana budget        : {t_engine:8.3f} s (every group and every axis, one pass)")
-    for by in ("group", "axis"):
-        t_part, _ = timed(lambda: naive_budget(path, sensor, dt_s, ns, baro, by=by))
+    print(f"  {'model steps':<28}: {K} x {dt_s:g} s")
+    print(f"  {'covana budget':<28}: {t_engine:8.3f} s (every group and every axis, one pass; best of 3)")
+    for by, shared in (("group", False), ("group", True), ("axis", False)):
+        t_part, _ = timed(lambda: naive_budget(path, sensor, dt_s, ns, baro, by=by, shared_model=shared))
         t_naive = t_part * K / ns
-        print(f"  naive, one run/{by:<5}: {t_naive:8.3f} s ({how}); speed-up {t_naive / t_engine:6.1f} x")
+        label = f"naive, one run/{by}" + (", one model" if shared else "")
+        print(f"  {label:<28}: {t_naive:8.3f} s ({how}); speed-up {t_naive / t_engine:6.1f} x")
 
 
 def main():

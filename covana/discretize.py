@@ -446,7 +446,7 @@ def _expm_blocks(F, dt, B, Q):
     return np.ascontiguousarray(Phi), None if Gamma is None else np.ascontiguousarray(Gamma), Qd
 
 
-def _discretize_unique(F, dt, B, Q):
+def _discretize_unique(F, dt, B, Q, threads):
     """Phi, Gamma, Qd of distinct steps: the batched series, scipy's expm as fallback."""
     U, n, _ = F.shape
     want_psi, want_qd = B is not None, Q is not None
@@ -473,7 +473,7 @@ def _discretize_unique(F, dt, B, Q):
             bad[c] = _series_batch(F[c], dt[c], Qc, Bc, Phi[c], None if Gamma is None else Gamma[c],
                                    None if Qd is None else Qd[c], w)
 
-    workers = min(_THREADS, len(chunks))
+    workers = min(_THREADS if threads is None else threads, len(chunks))
     if workers > 1:
         with ThreadPoolExecutor(workers) as ex:
             list(ex.map(run, [chunks[i::workers] for i in range(workers)]))
@@ -491,7 +491,7 @@ def _discretize_unique(F, dt, B, Q):
     return Phi, Gamma, Qd
 
 
-def van_loan(F, dt_s, *, B=None, Qc=None) -> DiscreteModel:
+def van_loan(F, dt_s, *, B=None, Qc=None, threads: int | None = None) -> DiscreteModel:
     """Discretize a stack of steps exactly (Van Loan, 1978).
 
     Parameters
@@ -505,6 +505,8 @@ def van_loan(F, dt_s, *, B=None, Qc=None) -> DiscreteModel:
         average for an exact integral of a smooth input).
     Qc : array_like, shape (K, n, n) or (n, n), optional
         Continuous-time noise intensity G Q G^T (symmetric, PSD).
+    threads : int, optional
+        Threads for the batched series (default: the cores, at most 4).
 
     Returns
     -------
@@ -519,6 +521,8 @@ def van_loan(F, dt_s, *, B=None, Qc=None) -> DiscreteModel:
     docstring.
     """
     F, dt, Bs, Qs = _check(F, dt_s, B, Qc)
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
+        raise CovanaValueError(f"threads: expected a positive integer, found {threads!r}")
     K, n, _ = F.shape
     if K == 0:
         m = 0 if Bs is None else Bs.shape[2]
@@ -528,11 +532,11 @@ def van_loan(F, dt_s, *, B=None, Qc=None) -> DiscreteModel:
     first, inverse = _unique_steps(*parts)
     U = first.size
     if U == K:  # all distinct: first == inverse == arange(K)
-        Phi, Gamma, Qd = _discretize_unique(F, dt, Bs, Qs)
+        Phi, Gamma, Qd = _discretize_unique(F, dt, Bs, Qs, threads)
         expand = (lambda X: X)
     else:
         pick = (lambda S: None if S is None else (S if S.shape[0] == 1 else S[first]))
-        Phi, Gamma, Qd = _discretize_unique(F[first], dt[first], pick(Bs), pick(Qs))
+        Phi, Gamma, Qd = _discretize_unique(F[first], dt[first], pick(Bs), pick(Qs), threads)
         expand = (lambda X: None if X is None else X[inverse])
     return DiscreteModel(Phi=expand(Phi), Gamma=expand(Gamma), Qd=expand(Qd),
                          n_expm=U * (1 + (Bs is not None)))

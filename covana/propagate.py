@@ -16,7 +16,17 @@ sum of per-source covariances.  covana computes all of them in one pass:
   (the paper's figures).
 * every noise source (white, random walk, Gauss-Markov) gets its own
   covariance P_j, propagated with its shaping-filter states appended and its
-  own Van Loan Qd_j: P_{k+1} = Phi_k P_k Phi_k^T + Qd_k, batched over sources.
+  own Van Loan Qd_j: P_{k+1} = Phi_k P_k Phi_k^T + Qd_k.
+
+Two ways through the steps, both exact:
+
+* runs of identical steps (a vehicle at rest, a steady state) are applied at
+  once by repeated squaring of the step map, with the noise sources' Van Loan
+  exponentials of the augmented blocks (`covana.discretize`);
+* along a manoeuvre, where every step differs, the noise terms come from their
+  rank-r structure (`covana.shaping`) and the recursions run step by step,
+  compiled (`covana.recursion`), in worker threads while the main thread builds
+  the next chunk of steps' model.
 
 The total is P = S diag(sigma^2) S^T + sum_j P_j, exactly the covariance of
 the jointly propagated system (a test proves it to round-off).
@@ -24,16 +34,19 @@ the jointly propagated system (a test proves it to round-off).
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from covana.discretize import van_loan
+from covana.discretize import _THREADS, van_loan
 from covana.earth import WGS84, Ellipsoid
 from covana.error_model import BARO_STATE, INS_STATES, F_matrix, G_matrix, specific_force_n
 from covana.errors import CovanaValueError
 from covana.imu import inverse_mechanization
 from covana.frames import euler_defined
+from covana.recursion import affine_recursion, shaped_covariance_recursion, white_covariance_recursion
+from covana.shaping import shaped_noise_terms, white_noise_qd
 from covana.sources import SourceSet, euler_error_matrix
 
 ARCSEC = np.pi / 180 / 3600
@@ -44,10 +57,10 @@ QUANTITIES = (
     "phi_n_arcsec", "phi_e_arcsec", "phi_d_arcsec", "roll_arcsec", "pitch_arcsec", "heading_arcsec",
 )
 
-_CHUNK_STEPS = 8192
+_CHUNK_STEPS = 2048
 # chunks with at most this many runs of identical steps are walked run by run
 _MAX_RUNS = 64
-_NODES = 3
+_NODES = 2
 
 
 def output_map(traj, n_states: int, *, earth: Ellipsoid = WGS84):
@@ -175,8 +188,16 @@ def _constant_reference(ref) -> bool:
     return all(np.all(a == a[0]) for a in (ref.lat_rad, ref.h_m, ref.v_n, ref.a_n, ref.C_nb, ref.omega_nb_b))
 
 
-def _step_averages(path, t0, t1, sources, baro, earth):
-    """F, <G b> and <G> (for white noise) averaged over Gauss nodes of each step."""
+def _step_averages(path, t0, t1, sources, baro, earth, order=None):
+    """F, <G b> and <G> (for white noise): averages over each step by Gauss-Legendre
+    quadrature on `_NODES` nodes.
+
+    Two nodes (exact for cubic variation) are ample: holding F constant over a step
+    errs by O(dt^2) (the Magnus commutator term), far above the quadrature error;
+    the flight and ballistic sigmas agree with three nodes to 1e-10 of their size.
+    ``order`` (parameter indices) orders the columns of <G b>; with
+    `SourceSet.channel_order` each channel's columns are one block, written as a slice.
+    """
     x, w = np.polynomial.legendre.leggauss(_NODES)
     w = 0.5 * w
     dt = t1 - t0
@@ -186,26 +207,39 @@ def _step_averages(path, t0, t1, sources, baro, earth):
     if K > 1 and _constant_reference(ref) and np.all(dt == dt[0]):
         # the vehicle is at rest (or in an exactly steady state) over the whole stack:
         # one step serves them all
-        F, GB, Gm = _step_averages(path, t0[:1], t1[:1], sources, baro, earth)
+        F, GB, Gm = _step_averages(path, t0[:1], t1[:1], sources, baro, earth, order)
         return (np.broadcast_to(F, (K,) + F.shape[1:]), np.broadcast_to(GB, (K,) + GB.shape[1:]),
                 np.broadcast_to(Gm, (K,) + Gm.shape[1:]))
     f_b, omega_ib_b = inverse_mechanization(ref, earth=earth)
     f_n = specific_force_n(ref, earth=earth)
-    F = F_matrix(ref.lat_rad, ref.h_m, ref.v_n, f_n, earth=earth, baro=baro).reshape(K, _NODES, -1)
-    n = int(round(np.sqrt(F.shape[-1])))
-    F = np.einsum("j,kjm->km", w, F).reshape(K, n, n)
-    G = G_matrix(ref.C_nb, baro=baro)  # (K*nodes, n, 7)
+    N = _NODES
+    F = F_matrix(ref.lat_rad, ref.h_m, ref.v_n, f_n, earth=earth, baro=baro)
+    n = F.shape[-1]
+    F = (w @ F.reshape(K, N, n * n)).reshape(K, n, n)
+    G = G_matrix(ref.C_nb, baro=baro).reshape(K, N, n, 7)
+    Gw = G * w[None, :, None, None]
     # G b_p: each input parameter drives one channel c, so G b_p = G[:, c] signal_p, and
     # G[:, c] is non-zero in a few rows only (3 for a sensor axis): work on those
     params, rows, signal = sources.coupling_columns(omega_ib_b, f_b)
-    GB = np.zeros((K, n, sources.n_params))
+    signal = signal.reshape(K, N, -1)
+    P = sources.n_params
+    column = np.arange(P)
+    if order is not None:
+        column[order] = np.arange(P)
+    GB = np.zeros((K, n, P))
     for c in np.unique(rows):
         q = np.flatnonzero(rows == c)
-        nz = np.flatnonzero(np.any(G[:, :, c] != 0.0, axis=0))
-        prod = G[:, nz, c][:, :, None] * signal[:, None, q]  # (K*nodes, rows, params of c)
-        GB[:, nz[:, None], params[q][None, :]] = np.einsum("j,kjrq->krq", w, prod.reshape(K, _NODES, len(nz), -1))
-    Gm = np.einsum("j,kjnc->knc", w, G.reshape(K, _NODES, n, 7))
-    return F, GB, Gm
+        nz = np.flatnonzero(np.any(G[:, :, :, c] != 0.0, axis=(0, 1)))
+        blk = np.swapaxes(Gw[:, :, nz, c], 1, 2) @ signal[:, :, q]  # (K, rows, params of c)
+        cols = column[params[q]]
+        if np.array_equal(cols, cols[0] + np.arange(cols.size)):  # one block of columns
+            if np.array_equal(nz, nz[0] + np.arange(nz.size)):
+                GB[:, nz[0]:nz[-1] + 1, cols[0]:cols[-1] + 1] = blk
+            else:
+                GB[:, nz, cols[0]:cols[-1] + 1] = blk
+        else:
+            GB[:, nz[:, None], cols[None, :]] = blk
+    return F, GB, Gw.sum(axis=1)
 
 
 def _noise_blocks(noise, F, Gm):
@@ -230,6 +264,98 @@ def _noise_blocks(noise, F, Gm):
     return Fa, Qc
 
 
+def _noise_augmented(noise, F, Gm, dt, steps):
+    """Phi_a and Qd_a of every noise source at the given steps, padded to n + 3 states:
+    (K, J, na, na) arrays (zero elsewhere), by the Van Loan block exponential."""
+    Fa, Qc = _noise_blocks(noise, F[steps], Gm[steps])
+    J, na = len(noise), Fa.shape[-1]
+    # one stack, source-major, so that repeated steps stay consecutive
+    dn = van_loan(np.swapaxes(Fa, 0, 1).reshape(-1, na, na), np.tile(dt[steps], J),
+                  Qc=np.swapaxes(Qc, 0, 1).reshape(-1, na, na))
+    Phia = np.zeros((len(F), J, na, na))
+    Qda = np.zeros((len(F), J, na, na))
+    Phia[steps] = np.swapaxes(dn.Phi.reshape(J, -1, na, na), 0, 1)
+    Qda[steps] = np.swapaxes(dn.Qd.reshape(J, -1, na, na), 0, 1)
+    return Phia, Qda, dn.n_expm
+
+
+class _Streams:
+    """The compiled recursions of successive chunks, in worker threads.
+
+    While the main thread builds the next chunk's model (numpy), the workers run
+    the recursions of the chunks built so far (numba, without the GIL).  Each
+    stream (the sensitivities; each noise source) runs its chunks in order: a task
+    first does its independent work (a noise source's series), then waits for the
+    stream's previous task, then runs its recursion on the shared state.  Tasks
+    start in submission order, so a waited-for task has always started.
+    """
+
+    def __init__(self, n_streams: int):
+        self.pool = ThreadPoolExecutor(_THREADS) if _THREADS > 1 else None
+        self.last = [None] * n_streams
+
+    def submit(self, i, recursion, prepare=None):
+        prev = self.last[i]
+
+        def run():
+            x = prepare() if prepare is not None else None
+            if prev is not None:
+                prev.result()
+            recursion(x)
+
+        if self.pool is None:
+            run()
+        else:
+            self.last[i] = self.pool.submit(run)
+
+    def drain(self):
+        """Wait for every submitted task (re-raising its error)."""
+        for i, f in enumerate(self.last):
+            if f is not None:
+                self.last[i] = None
+                f.result()
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _submit_recursions(streams, Phi, D, F, Gm, dt, noise, S, Pj, record, S_out, P_out):
+    """Queue every step of a chunk: S and the noise covariances Pj (padded augmented,
+    (J, n+3, n+3)) are updated in place; the states after the steps with record >= 0
+    go to those slots of S_out and P_out."""
+    n = F.shape[1]
+    streams.submit(0, lambda _: affine_recursion(Phi, D, S, record, S_out))
+    for j, src in enumerate(noise):
+        G = Gm[:, :, list(src.channels)]
+        r = len(src.channels)
+        if src.model == "white":
+            def prepare(G=G, src=src):
+                return white_noise_qd(F, dt, G, src.q)
+
+            def recursion(Qd, j=j):
+                Pxx = np.ascontiguousarray(Pj[j, :n, :n])
+                white_covariance_recursion(Phi, Qd, Pxx, record, P_out[:, j])
+                Pj[j, :n, :n] = Pxx
+        else:
+            beta = 1.0 / src.tau_s if src.model == "gauss-markov" else 0.0
+
+            def prepare(G=G, src=src, beta=beta):
+                return shaped_noise_terms(F, dt, G, src.q, beta)
+
+            def recursion(t, j=j, r=r):
+                Pxx = np.ascontiguousarray(Pj[j, :n, :n])
+                Pxe = np.ascontiguousarray(Pj[j, :n, n:n + r])
+                Pee = np.ascontiguousarray(np.diagonal(Pj[j, n:n + r, n:n + r]))
+                shaped_covariance_recursion(Phi, t.Gamma, t.alpha, t.Qxx, t.Qxe, t.Qee, Pxx, Pxe, Pee,
+                                            record, P_out[:, j])
+                Pj[j, :n, :n] = Pxx
+                Pj[j, :n, n:n + r] = Pxe
+                Pj[j, n:n + r, :n] = Pxe.T
+                Pj[j, n + np.arange(r), n + np.arange(r)] = Pee
+        streams.submit(1 + j, recursion, prepare)
+
+
 def _noise_P0(noise, n):
     J = len(noise)
     P0 = np.zeros((J, n + 3, n + 3))
@@ -240,10 +366,6 @@ def _noise_P0(noise, n):
     return P0
 
 
-def _block_size(m: int) -> int:
-    return max(1, int(np.sqrt(m)))
-
-
 def _affine_step(A, x, d):
     """x -> A x + d (the sensitivity recursion)."""
     return A @ x + d
@@ -252,38 +374,6 @@ def _affine_step(A, x, d):
 def _covariance_step(A, x, d):
     """P -> A P A^T + d (the covariance recursion)."""
     return A @ x @ np.swapaxes(A, -1, -2) + d
-
-
-def _scan(Phi, D, x0, steps, step):
-    """Run x_{i+1} = step(Phi_i, x_i, D_i) over all steps of a stack, in blocks.
-
-    ``step`` is :func:`_affine_step` or :func:`_covariance_step`; both compose
-    as maps of the form (Phi, D).  Within blocks of ~sqrt(m) steps the partial
-    maps (product of Phi, accumulated D) are built batched over all blocks at
-    once; then one pass over the blocks chains them.  Returns x after each step
-    in ``steps`` and after the last.
-    """
-    m = len(Phi)
-    B = _block_size(m)
-    nb = -(-m // B)
-    pad = nb * B - m
-    if pad:
-        Phi = np.concatenate([Phi, np.broadcast_to(np.eye(Phi.shape[-1]), (pad,) + Phi.shape[1:])])
-        D = np.concatenate([D, np.zeros((pad,) + D.shape[1:])])
-    Phi = Phi.reshape(nb, B, *Phi.shape[1:])
-    D = D.reshape(nb, B, *D.shape[1:])
-    A = np.empty_like(Phi)
-    b = np.empty_like(D)
-    A[:, 0], b[:, 0] = Phi[:, 0], D[:, 0]
-    for i in range(1, B):
-        A[:, i] = Phi[:, i] @ A[:, i - 1]
-        b[:, i] = step(Phi[:, i], b[:, i - 1], D[:, i])
-    x = np.empty((nb + 1,) + x0.shape)
-    x[0] = x0
-    for k in range(nb):
-        x[k + 1] = step(A[k, -1], x[k], b[k, -1])
-    blk, r = np.divmod(np.asarray(steps, dtype=int), B)
-    return step(A[blk, r], x[blk], b[blk, r]), x[-1]
 
 
 def _power(Phi, D, m: int, step):
@@ -360,8 +450,11 @@ def analyse(path, sensor, *, times_s=None, dt_s: float | None = None, baro="defa
     states = INS_STATES + ((BARO_STATE,) if baro is not None else ())
     ref0 = path.evaluate(np.array([0.0]))
     Pn = sources.n_params
+    # the parameters in channel order inside (each channel's input columns one block),
+    # back in the sources' order at the end
+    order = sources.channel_order()
     S = sources.initial_state(float(ref0.lat_rad[0]), float(ref0.h_m[0]), ref0.C_nb[0], ref0.euler_rad[0],
-                              n, earth=earth)
+                              n, earth=earth)[:, order]
     noise = sources.noise
     J = len(noise)
     Pj = _noise_P0(noise, n)
@@ -378,62 +471,62 @@ def analyse(path, sensor, *, times_s=None, dt_s: float | None = None, baro="defa
     record(0)
     n_expm = 0
     K = len(grid) - 1
-    for c0 in range(0, K, _CHUNK_STEPS):
-        c1 = min(K, c0 + _CHUNK_STEPS)
-        t0, t1 = grid[c0:c1], grid[c0 + 1:c1 + 1]
-        F, GB, Gm = _step_averages(path, t0, t1, sources, baro, earth)
-        dt = t1 - t0
-        # Phi and Psi = int exp(F s) ds from one block exponential [[F, I], [0, 0]]
-        d = van_loan(F, dt, B=np.broadcast_to(np.eye(n), F.shape))
-        n_expm += d.n_expm
-        D = d.Gamma @ GB  # (k, n, P)
-        Phi = d.Phi
-        if J:
-            Fa, Qc = _noise_blocks(noise, F, Gm)
-            # one stack, source-major, so that runs of identical steps stay consecutive
-            na = Fa.shape[-1]
-            dn = van_loan(np.swapaxes(Fa, 0, 1).reshape(-1, na, na), np.tile(dt, J),
-                          Qc=np.swapaxes(Qc, 0, 1).reshape(-1, na, na))
-            n_expm += dn.n_expm
-            Phia = np.swapaxes(dn.Phi.reshape(J, -1, na, na), 0, 1)
-            Qda = np.swapaxes(dn.Qd.reshape(J, -1, na, na), 0, 1)
-        # Runs of identical consecutive steps (a vehicle at rest, a steady cruise) with no
-        # output inside are applied at once by repeated squaring; other steps one by one
-        # (the recursion is sequential: one small product per step).
-        m = c1 - c0
-        same = np.zeros(m, dtype=bool)
-        same[1:] = (np.all(Phi[1:] == Phi[:-1], axis=(1, 2)) & np.all(D[1:] == D[:-1], axis=(1, 2)))
-        if J:
-            same[1:] &= np.all(Phia[1:] == Phia[:-1], axis=(1, 2, 3)) & np.all(Qda[1:] == Qda[:-1], axis=(1, 2, 3))
-        brk = np.ones(m, dtype=bool)
-        brk[1:] = ~same[1:] | is_out[c0 + 1:c0 + m]
-        starts = np.flatnonzero(brk)
-        if len(starts) <= _MAX_RUNS:
-            ends = np.append(starts[1:], m)
-            for i, e in zip(starts, ends):
-                if e - i == 1:
-                    S = _affine_step(Phi[i], S, D[i])
-                    if J:
-                        Pj = _covariance_step(Phia[i], Pj, Qda[i])
-                else:
-                    A, b = _power(Phi[i], D[i], e - i, _affine_step)
-                    S = _affine_step(A, S, b)
-                    if J:
-                        A, Q = _power(Phia[i], Qda[i], e - i, _covariance_step)
-                        Pj = _covariance_step(A, Pj, Q)
-                record(c0 + e)
-        else:
-            # every step differs (a manoeuvring vehicle): a blocked scan, batched over blocks
-            steps = np.flatnonzero(is_out[c0 + 1:c1 + 1])
-            S_at, S = _scan(Phi, D, S, steps, _affine_step)
+    streams = _Streams(1 + J)
+    try:
+        for c0 in range(0, K, _CHUNK_STEPS):
+            c1 = min(K, c0 + _CHUNK_STEPS)
+            t0, t1 = grid[c0:c1], grid[c0 + 1:c1 + 1]
+            F, GB, Gm = _step_averages(path, t0, t1, sources, baro, earth, order)
+            dt = t1 - t0
+            # Phi and Psi = int exp(F s) ds from one block exponential [[F, I], [0, 0]]
+            # (one thread: the other core runs the previous chunks' recursions)
+            d = van_loan(F, dt, B=np.broadcast_to(np.eye(n), F.shape), threads=1 if _THREADS > 1 else None)
+            n_expm += d.n_expm
+            D = d.Gamma @ GB  # (k, n, P)
+            Phi = d.Phi
+            # Runs of identical consecutive steps (a vehicle at rest, a steady cruise) with no
+            # output inside are applied at once by repeated squaring; other steps one by one.
+            # Identical inputs give bit-identical discrete models (van_loan computes a
+            # repeated step once), so the runs are found on the inputs.
+            m = c1 - c0
+            same = np.zeros(m, dtype=bool)
+            same[1:] = ((dt[1:] == dt[:-1]) & np.all(F[1:] == F[:-1], axis=(1, 2))
+                        & np.all(GB[1:] == GB[:-1], axis=(1, 2)))
             if J:
-                P_at, Pj = _scan(Phia, Qda, Pj, steps, _covariance_step)
-            for r, i in enumerate(steps):
-                S_out[slot[c0 + i + 1]] = S_at[r]
+                same[1:] &= np.all(Gm[1:] == Gm[:-1], axis=(1, 2))
+            brk = np.ones(m, dtype=bool)
+            brk[1:] = ~same[1:] | is_out[c0 + 1:c0 + m]
+            starts = np.flatnonzero(brk)
+            if len(starts) <= _MAX_RUNS:
+                streams.drain()  # S and Pj are needed here
                 if J:
-                    P_out[slot[c0 + i + 1]] = P_at[r][:, :n, :n]
-        if progress is not None:
-            progress(c1, K)
+                    Phia, Qda, k_expm = _noise_augmented(noise, F, Gm, dt, starts)
+                    n_expm += k_expm
+                ends = np.append(starts[1:], m)
+                for i, e in zip(starts, ends):
+                    if e - i == 1:
+                        S = _affine_step(Phi[i], S, D[i])
+                        if J:
+                            Pj = _covariance_step(Phia[i], Pj, Qda[i])
+                    else:
+                        A, b = _power(Phi[i], D[i], e - i, _affine_step)
+                        S = _affine_step(A, S, b)
+                        if J:
+                            A, Q = _power(Phia[i], Qda[i], e - i, _covariance_step)
+                            Pj = _covariance_step(A, Pj, Q)
+                    record(c0 + e)
+            else:
+                # every step differs (a manoeuvring vehicle): compiled sequential recursions,
+                # in worker threads while the next chunk is built
+                S = np.ascontiguousarray(S)  # the same array while chunks are pending
+                _submit_recursions(streams, Phi, D, F, Gm, dt, noise, S, Pj, slot[c0 + 1:c1 + 1], S_out, P_out)
+                n_expm += m * J
+            if progress is not None:
+                progress(c1, K)
+        streams.drain()
+    finally:
+        streams.close()
+    S_out[:, :, order] = S_out.copy()
     if J:
         P_out = 0.5 * (P_out + np.swapaxes(P_out, 2, 3))
     ref_out = path.evaluate(grid[is_out])

@@ -259,6 +259,14 @@ class SourceSet:
             signal[..., q] = signals[name][..., j]
         return params, rows, signal
 
+    def channel_order(self):
+        """Parameter indices ordered by the input channel they drive (stably), those that
+        drive none (the initial errors) last: each channel's parameters form one block."""
+        channel = np.full(self.n_params, np.iinfo(int).max)
+        for p, row, _, _ in self._input_specs:
+            channel[p] = row
+        return np.argsort(channel, kind="stable")
+
     def coupling(self, omega_ib_b, f_b):
         """Input per unit parameter, b_p(t), at a stack of times.
 

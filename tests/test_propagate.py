@@ -9,7 +9,7 @@ from covana.propagate import _model_grid, _noise_blocks, _noise_P0, _step_averag
 from covana.sensors import load_sensor, sensor_from_dict
 from covana.sources import SourceSet
 from covana.strapdown import BaroLoop
-from covana.trajectory import scenario
+from covana.trajectory import Accelerate, Hold, Start, Turn, build_path, scenario
 
 DEG = np.pi / 180
 DEG_PER_H = DEG / 3600
@@ -93,28 +93,21 @@ def test_step_length_convergence_on_flight():
     assert np.abs(a.response().pos_n_m - b.response().pos_n_m).max() < 0.01
 
 
-def test_per_source_sum_equals_joint_propagation():
-    """The one-pass decomposition (sensitivities + per-noise-source covariances) adds up
-    to the covariance of the jointly propagated augmented system, to round-off.
+def _joint_covariance(path, sensor, baro, times, dt_s):
+    """The error-state covariance of one jointly propagated system at ``times``.
 
     The joint system carries every random-constant parameter and every shaping-filter
     state as states of one big model, discretized by one Van Loan exponential per step.
     """
-    path = scenario("flight").with_duration(120.0)
-    sensor = load_sensor("dtg-t100")
-    baro = BaroLoop.from_time_constant(100.0, lat_rad=LAT)
-    times = np.array([40.0, 80.0, 120.0])
-    a = analyse(path, sensor, times_s=times, dt_s=0.2, baro=baro)
-    P_split = a.covariance()
-
     src = SourceSet(sensor)
-    grid = _model_grid(path.duration_s, 0.2, times)
+    grid = _model_grid(path.duration_s, dt_s, times)
     n, P_ = 10, src.n_params
     noise = src.noise
-    r = [len(s.channels) for s in noise]
+    r = [s.n_states for s in noise]  # white noise adds no state
     N = n + P_ + sum(r)
     ref0 = path.evaluate(np.array([0.0]))
-    X0 = src.initial_state(float(ref0.lat_rad[0]), 0.0, ref0.C_nb[0], ref0.euler_rad[0], n, earth=WGS84)
+    X0 = src.initial_state(float(ref0.lat_rad[0]), float(ref0.h_m[0]), ref0.C_nb[0], ref0.euler_rad[0], n,
+                           earth=WGS84)
     # initial joint covariance: parameters with their variances, their initial-state coupling,
     # and the stationary Gauss-Markov states
     T0 = np.zeros((N, N))
@@ -141,15 +134,68 @@ def test_per_source_sum_equals_joint_propagation():
             Fj[:n, off:off + r[j]] = Fa_n[k, j, :n, n:n + r[j]]
             Fj[off:off + r[j], off:off + r[j]] = Fa_n[k, j, n:n + r[j], n:n + r[j]]
             Qc[off:off + r[j], off:off + r[j]] = Qc_n[k, j, n:n + r[j], n:n + r[j]]
+            Qc[:n, :n] += Qc_n[k, j, :n, :n]  # white noise drives the error states directly
             off += r[j]
         d = van_loan(Fj, grid[k + 1] - grid[k], Qc=Qc)
         P = d.Phi[0] @ P @ d.Phi[0].T + d.Qd[0]
         if np.any(np.isclose(grid[k + 1], times)):
             out.append(P[:n, :n])
-    P_joint = np.array(out)
-    scale = np.sqrt(np.einsum("tii->ti", P_joint))
-    rel = np.abs(P_split - P_joint) / (scale[:, :, None] * scale[:, None, :])
-    assert rel.max() < 1e-9  # correlation units; round-off of ~1e3 products
+    return np.array(out)
+
+
+def _correlation_error(P, P_ref):
+    """Largest difference in correlation units (relative to the reference sigmas)."""
+    scale = np.sqrt(np.einsum("tii->ti", P_ref))
+    return (np.abs(P - P_ref) / (scale[:, :, None] * scale[:, None, :])).max()
+
+
+def test_per_source_sum_equals_joint_propagation():
+    """The one-pass decomposition (sensitivities + per-noise-source covariances) adds up
+    to the covariance of the jointly propagated augmented system, to round-off."""
+    path = scenario("flight").with_duration(120.0)
+    sensor = load_sensor("dtg-t100")
+    baro = BaroLoop.from_time_constant(100.0, lat_rad=LAT)
+    times = np.array([40.0, 80.0, 120.0])
+    a = analyse(path, sensor, times_s=times, dt_s=0.2, baro=baro)
+    P_joint = _joint_covariance(path, sensor, baro, times, 0.2)
+    assert _correlation_error(a.covariance(), P_joint) < 1e-9  # round-off of ~1e3 products
+
+
+@pytest.fixture(scope="module")
+def rest_move_rest():
+    """At rest (identical steps), then an acceleration and a turn (every step differs),
+    then a straight cruise: both propagation branches, in turn."""
+    return build_path(Start(lat_deg=36.0, lon_deg=127.0, heading_deg=20.0), [
+        Hold(duration_s=30.0),
+        Accelerate(accel_mps2=3.0, duration_s=20.0, ramp_s=2.0),
+        Turn(bank_deg=20.0, heading_change_deg=45.0),
+        Hold(duration_s=20.0),
+    ], name="rest-move-rest")
+
+
+def test_mixed_branches_and_chunks_equal_joint_propagation(rest_move_rest, monkeypatch):
+    """Runs of identical steps (squared) and varying steps (compiled recursions in worker
+    threads) hand the state over exactly, across chunk boundaries; a serial run with tiny
+    chunks gives the same covariance as the default, and both match the joint system."""
+    import covana.propagate as prop
+
+    path = rest_move_rest
+    # every noise model: Gauss-Markov gyros, random-walk accelerometers, white baro noise
+    sensor = sensor_from_dict({
+        "name": "mixed-noise",
+        "gyro": {"bias": "1 deg/h",
+                 "random_drift": {"sigma": "0.05 deg/h", "model": "gauss-markov", "tau": "300 s"}},
+        "accel": {"bias": "100 ug", "random_bias": {"sigma": "20 ug/sqrt(h)", "model": "random-walk"}},
+        "baro": {"bias": "3 m", "noise": {"sigma": "0.5 m/sqrt(Hz)", "model": "white"}}})
+    baro = BaroLoop.from_time_constant(100.0, lat_rad=LAT)
+    times = np.array([15.0, 40.0, path.duration_s])
+    a = analyse(path, sensor, times_s=times, dt_s=0.25, baro=baro)
+    monkeypatch.setattr(prop, "_CHUNK_STEPS", 37)
+    monkeypatch.setattr(prop, "_THREADS", 1)
+    b = analyse(path, sensor, times_s=times, dt_s=0.25, baro=baro)
+    assert _correlation_error(b.covariance(), a.covariance()) < 1e-12
+    P_joint = _joint_covariance(path, sensor, baro, times, 0.25)
+    assert _correlation_error(a.covariance(), P_joint) < 1e-9
 
 
 def test_budget_contributions_add_up():

@@ -1,0 +1,134 @@
+"""The sequential step recursions of the covariance analysis, compiled.
+
+Along a manoeuvring trajectory every step has its own discrete model, and
+the recursions are inherently sequential: one small product per step.
+numpy's per-call overhead on 10 x 10 matrices would dominate a Python loop
+over 10^4-10^5 steps, so these loops are compiled with numba (``nogil``:
+independent recursions run in parallel threads).
+
+* sensitivities (and signed responses) of the random constants::
+
+      S_{k+1} = Phi_k S_k + D_k
+
+* the covariance of a white-noise source::
+
+      P_{k+1} = Phi_k P_k Phi_k^T + Qd_k
+
+* the covariance of a source shaped by first-order filters, with the
+  augmented covariance [[Pxx, Pxe], [Pxe^T, diag(Pee)]] propagated block by
+  block through exp(A h) = [[Phi, Gamma], [0, alpha I]] and the Van Loan noise
+  [[Qxx, Qxe], [Qxe^T, diag(Qee)]] (`covana.shaping`)::
+
+      Y    = Phi Pxe
+      Pxx' = Phi Pxx Phi^T + Y Gamma^T + Gamma Y^T + Gamma Pee Gamma^T + Qxx
+      Pxe' = alpha (Y + Gamma Pee) + Qxe
+      Pee' = alpha^2 Pee + Qee
+
+  which is Phi_a P Phi_a^T + Qd_a written out for these blocks (the zero and
+  diagonal blocks of Phi_a cost nothing).
+
+Covariances are formed on the upper triangle and mirrored, so they stay
+exactly symmetric.  ``record[k]`` is the output slot of the state after step
+k, or -1.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True, nogil=True)
+def affine_recursion(Phi, D, x, record, out):  # pragma: no cover - compiled
+    """S_{k+1} = Phi_k S_k + D_k for every step; x (n, P) is updated in place."""
+    K, n, _ = Phi.shape
+    P = x.shape[1]
+    y = np.empty((n, P))
+    for k in range(K):
+        for i in range(n):
+            for p in range(P):
+                y[i, p] = D[k, i, p]
+            for j in range(n):
+                a = Phi[k, i, j]
+                if a != 0.0:
+                    for p in range(P):
+                        y[i, p] += a * x[j, p]
+        x[:, :] = y
+        s = record[k]
+        if s >= 0:
+            out[s] = x
+
+
+@numba.njit(cache=True, nogil=True)
+def _congruence(Phi, P, T, out):  # pragma: no cover - compiled
+    """The upper triangle of out = Phi P Phi^T; T is work space."""
+    n = P.shape[0]
+    for i in range(n):
+        for m in range(n):
+            s = 0.0
+            for j in range(n):
+                s += Phi[i, j] * P[j, m]
+            T[i, m] = s
+    for i in range(n):
+        for l in range(i, n):
+            s = 0.0
+            for m in range(n):
+                s += T[i, m] * Phi[l, m]
+            out[i, l] = s
+
+
+@numba.njit(cache=True, nogil=True)
+def white_covariance_recursion(Phi, Qd, Pxx, record, out):  # pragma: no cover - compiled
+    """P_{k+1} = Phi_k P_k Phi_k^T + Qd_k; Pxx (n, n) is updated in place."""
+    K, n, _ = Phi.shape
+    T = np.empty((n, n))
+    N = np.empty((n, n))
+    for k in range(K):
+        _congruence(Phi[k], Pxx, T, N)
+        for i in range(n):
+            for l in range(i, n):
+                v = N[i, l] + Qd[k, i, l]
+                Pxx[i, l] = v
+                Pxx[l, i] = v
+        s = record[k]
+        if s >= 0:
+            out[s] = Pxx
+
+
+@numba.njit(cache=True, nogil=True)
+def shaped_covariance_recursion(Phi, Gamma, alpha, Qxx, Qxe, Qee, Pxx, Pxe, Pee, record,
+                                out):  # pragma: no cover - compiled
+    """The block recursion of the module docstring; Pxx, Pxe, Pee are updated in place."""
+    K, n, r = Gamma.shape
+    T = np.empty((n, n))
+    N = np.empty((n, n))
+    Y = np.empty((n, r))
+    W = np.empty((n, r))
+    for k in range(K):
+        Ph = Phi[k]
+        Ga = Gamma[k]
+        for i in range(n):
+            for a in range(r):
+                s = 0.0
+                for j in range(n):
+                    s += Ph[i, j] * Pxe[j, a]
+                Y[i, a] = s
+                W[i, a] = s + Ga[i, a] * Pee[a]  # Y + Gamma Pee
+        _congruence(Ph, Pxx, T, N)
+        for i in range(n):
+            for l in range(i, n):
+                s = N[i, l] + Qxx[k, i, l]
+                for a in range(r):
+                    # Y G^T + G Y^T + G Pee G^T = W G^T + G Y^T
+                    s += W[i, a] * Ga[l, a] + Ga[i, a] * Y[l, a]
+                Pxx[i, l] = s
+                Pxx[l, i] = s
+        al = alpha[k]
+        for i in range(n):
+            for a in range(r):
+                Pxe[i, a] = al * W[i, a] + Qxe[k, i, a]
+        for a in range(r):
+            Pee[a] = al * al * Pee[a] + Qee[k, a]
+        s = record[k]
+        if s >= 0:
+            out[s] = Pxx

@@ -1,0 +1,82 @@
+"""The compiled step recursions against their definitions, written as plain numpy loops."""
+
+import numpy as np
+import pytest
+
+from covana.recursion import affine_recursion, shaped_covariance_recursion, white_covariance_recursion
+
+K, N, R, P = 300, 10, 3, 7
+
+
+@pytest.fixture(scope="module")
+def steps():
+    rng = np.random.default_rng(20261212)
+    Phi = np.eye(N) + 0.05 * rng.standard_normal((K, N, N))
+    D = rng.standard_normal((K, N, P))
+    A = rng.standard_normal((K, N, N))
+    Qd = 0.01 * A @ np.swapaxes(A, 1, 2)
+    record = np.full(K, -1)
+    at = np.array([0, 57, 123, K - 1])
+    record[at] = np.arange(at.size)
+    return rng, Phi, D, Qd, record, at
+
+
+def test_affine_recursion(steps):
+    rng, Phi, D, _, record, at = steps
+    x0 = rng.standard_normal((N, P))
+    x = x0.copy()
+    out = np.zeros((at.size, N, P))
+    affine_recursion(Phi, D, x, record, out)
+    ref, y = [], x0.copy()
+    for k in range(K):
+        y = Phi[k] @ y + D[k]
+        ref.append(y)
+    assert np.allclose(out, np.array(ref)[at], rtol=1e-12, atol=1e-12 * np.abs(y).max())
+    assert np.allclose(x, y, rtol=1e-12, atol=1e-12 * np.abs(y).max())
+
+
+def test_white_covariance_recursion(steps):
+    _, Phi, _, Qd, record, at = steps
+    Pxx = np.eye(N)
+    out = np.zeros((at.size, N, N))
+    white_covariance_recursion(Phi, Qd, Pxx, record, out)
+    ref, Pr = [], np.eye(N)
+    for k in range(K):
+        Pr = Phi[k] @ Pr @ Phi[k].T + Qd[k]
+        ref.append(Pr)
+    scale = np.abs(Pr).max()
+    assert np.allclose(out, np.array(ref)[at], rtol=1e-12, atol=1e-12 * scale)
+    assert np.array_equal(out, np.swapaxes(out, 1, 2))  # formed on one triangle
+
+
+def test_shaped_covariance_recursion_is_the_augmented_congruence(steps):
+    """The block recursion equals P_a <- Phi_a P_a Phi_a^T + Qd_a with the augmented
+    Phi_a = [[Phi, Gamma], [0, alpha I]] written out in full."""
+    rng, Phi, _, Qd, record, at = steps
+    Gamma = 0.1 * rng.standard_normal((K, N, R))
+    alpha = np.exp(-rng.uniform(0.0, 0.1, K))
+    # an augmented noise covariance with a diagonal filter block: a Gram matrix, made so
+    B = rng.standard_normal((K, N + R, N + R))
+    Qa = 0.01 * B @ np.swapaxes(B, 1, 2)
+    Qee = np.einsum("kii->ki", Qa[:, N:, N:]).copy()
+    Qa[:, N:, N:] = 0.0
+    Qa[:, N + np.arange(R), N + np.arange(R)] = Qee
+    Pa = np.zeros((N + R, N + R))
+    Pa[N + np.arange(R), N + np.arange(R)] = [1.0, 2.0, 3.0]
+    Pxx, Pxe, Pee = Pa[:N, :N].copy(), Pa[:N, N:].copy(), np.diagonal(Pa[N:, N:]).copy()
+    out = np.zeros((at.size, N, N))
+    shaped_covariance_recursion(Phi, Gamma, alpha, np.ascontiguousarray(Qa[:, :N, :N]),
+                                np.ascontiguousarray(Qa[:, :N, N:]), Qee, Pxx, Pxe, Pee, record, out)
+    ref = []
+    for k in range(K):
+        Ph = np.zeros((N + R, N + R))
+        Ph[:N, :N] = Phi[k]
+        Ph[:N, N:] = Gamma[k]
+        Ph[N:, N:] = alpha[k] * np.eye(R)
+        Pa = Ph @ Pa @ Ph.T + Qa[k]
+        ref.append(Pa[:N, :N])
+    scale = np.abs(Pa).max()
+    assert np.allclose(out, np.array(ref)[at], rtol=1e-12, atol=1e-12 * scale)
+    assert np.allclose(Pxe, Pa[:N, N:], rtol=1e-12, atol=1e-12 * scale)
+    assert np.allclose(Pee, np.diagonal(Pa[N:, N:]), rtol=1e-12)
+    assert np.array_equal(out, np.swapaxes(out, 1, 2))
