@@ -334,7 +334,7 @@ def _submit_recursions(streams, Phi, D, F, Gm, dt, noise, S, Pj, record, S_out, 
                 return white_noise_qd(F, dt, G, src.q)
 
             def recursion(Qd, j=j):
-                Pxx = np.ascontiguousarray(Pj[j, :n, :n])
+                Pxx = Pj[j, :n, :n].copy()  # contiguous, writable
                 white_covariance_recursion(Phi, Qd, Pxx, record, P_out[:, j])
                 Pj[j, :n, :n] = Pxx
         else:
@@ -344,9 +344,9 @@ def _submit_recursions(streams, Phi, D, F, Gm, dt, noise, S, Pj, record, S_out, 
                 return shaped_noise_terms(F, dt, G, src.q, beta)
 
             def recursion(t, j=j, r=r):
-                Pxx = np.ascontiguousarray(Pj[j, :n, :n])
-                Pxe = np.ascontiguousarray(Pj[j, :n, n:n + r])
-                Pee = np.ascontiguousarray(np.diagonal(Pj[j, n:n + r, n:n + r]))
+                Pxx = Pj[j, :n, :n].copy()  # contiguous, writable
+                Pxe = Pj[j, :n, n:n + r].copy()
+                Pee = np.diagonal(Pj[j, n:n + r, n:n + r]).copy()
                 shaped_covariance_recursion(Phi, t.Gamma, t.alpha, t.Qxx, t.Qxe, t.Qee, Pxx, Pxe, Pee,
                                             record, P_out[:, j])
                 Pj[j, :n, :n] = Pxx

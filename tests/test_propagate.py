@@ -173,20 +173,33 @@ def rest_move_rest():
     ], name="rest-move-rest")
 
 
-def test_mixed_branches_and_chunks_equal_joint_propagation(rest_move_rest, monkeypatch):
+MIXED_NOISE = [
+    {"name": "gm-rw-white",
+     "gyro": {"bias": "1 deg/h",
+              "random_drift": {"sigma": "0.05 deg/h", "model": "gauss-markov", "tau": "300 s"}},
+     "accel": {"bias": "100 ug", "random_bias": {"sigma": "20 ug/sqrt(h)", "model": "random-walk"}},
+     "baro": {"bias": "3 m", "noise": {"sigma": "0.5 m/sqrt(Hz)", "model": "white"}}},
+    {"name": "white-gm-rw",
+     "gyro": {"scale_factor": "300 ppm", "random_drift": {"sigma": "0.01 deg/sqrt(h)", "model": "white"}},
+     "accel": {"random_bias": {"sigma": "50 ug/sqrt(Hz)", "model": "white"}},
+     "baro": {"noise": {"sigma": "1 m/sqrt(h)", "model": "random-walk"}}},
+    {"name": "rw-white-gm",
+     "gyro": {"random_drift": {"sigma": "0.1 deg/h/sqrt(h)", "model": "random-walk"}},
+     "accel": {"bias": "50 ug", "random_bias": {"sigma": "50 ug/sqrt(Hz)", "model": "white"}},
+     "baro": {"noise": {"sigma": "2 m", "model": "gauss-markov", "tau": "60 s"}}},
+]
+
+
+@pytest.mark.parametrize("spec", MIXED_NOISE, ids=[d["name"] for d in MIXED_NOISE])
+def test_mixed_branches_and_chunks_equal_joint_propagation(rest_move_rest, monkeypatch, spec):
     """Runs of identical steps (squared) and varying steps (compiled recursions in worker
     threads) hand the state over exactly, across chunk boundaries; a serial run with tiny
-    chunks gives the same covariance as the default, and both match the joint system."""
+    chunks gives the same covariance as the default, and both match the joint system.
+    Every noise model on every sensor channel (gyro, accelerometer, baro)."""
     import covana.propagate as prop
 
     path = rest_move_rest
-    # every noise model: Gauss-Markov gyros, random-walk accelerometers, white baro noise
-    sensor = sensor_from_dict({
-        "name": "mixed-noise",
-        "gyro": {"bias": "1 deg/h",
-                 "random_drift": {"sigma": "0.05 deg/h", "model": "gauss-markov", "tau": "300 s"}},
-        "accel": {"bias": "100 ug", "random_bias": {"sigma": "20 ug/sqrt(h)", "model": "random-walk"}},
-        "baro": {"bias": "3 m", "noise": {"sigma": "0.5 m/sqrt(Hz)", "model": "white"}}})
+    sensor = sensor_from_dict(spec)
     baro = BaroLoop.from_time_constant(100.0, lat_rad=LAT)
     times = np.array([15.0, 40.0, path.duration_s])
     a = analyse(path, sensor, times_s=times, dt_s=0.25, baro=baro)
