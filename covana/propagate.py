@@ -60,7 +60,7 @@ QUANTITIES = (
 _CHUNK_STEPS = 2048
 # chunks with at most this many runs of identical steps are walked run by run
 _MAX_RUNS = 64
-_NODES = 2
+_NODES = 1
 
 
 def output_map(traj, n_states: int, *, earth: Ellipsoid = WGS84):
@@ -189,12 +189,14 @@ def _constant_reference(ref) -> bool:
 
 
 def _step_averages(path, t0, t1, sources, baro, earth, order=None):
-    """F, <G b> and <G> (for white noise): averages over each step by Gauss-Legendre
-    quadrature on `_NODES` nodes.
+    """F, <G b> and <G> (for white noise) of each step, by Gauss-Legendre quadrature on
+    `_NODES` nodes: one, the midpoint (the exponential midpoint rule, a second-order
+    Magnus integrator).
 
-    Two nodes (exact for cubic variation) are ample: holding F constant over a step
-    errs by O(dt^2) (the Magnus commutator term), far above the quadrature error;
-    the flight and ballistic sigmas agree with three nodes to 1e-10 of their size.
+    Holding F constant over a step errs by O(dt^2) (the Magnus commutator term)
+    whatever the quadrature: at 0.1 s steps the flight and ballistic sigmas differ
+    from a 0.005 s reference by 1.8e-7 and 4.8e-6 of their size with the midpoint,
+    by 3.4e-7 and 5.4e-6 with two or three nodes (tests pin the midpoint's).
     ``order`` (parameter indices) orders the columns of <G b>; with
     `SourceSet.channel_order` each channel's columns are one block, written as a slice.
     """
@@ -264,6 +266,15 @@ def _noise_blocks(noise, F, Gm):
     return Fa, Qc
 
 
+def _input_rows(baro):
+    """The rows of <G b> that can be non-zero: those of G's non-zero entries at a
+    generic attitude (G's structure; the baro column adds the loop rows)."""
+    from covana.frames import euler_to_dcm
+
+    G = G_matrix(euler_to_dcm(np.array([0.3, 0.2, 0.1])), baro=baro)[0]
+    return np.flatnonzero(np.any(G != 0.0, axis=1)).astype(np.int64)
+
+
 def _noise_augmented(noise, F, Gm, dt, steps):
     """Phi_a and Qd_a of every noise source at the given steps, padded to n + 3 states:
     (K, J, na, na) arrays (zero elsewhere), by the Van Loan block exponential."""
@@ -320,12 +331,13 @@ class _Streams:
             self.pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _submit_recursions(streams, Phi, D, F, Gm, dt, noise, S, Pj, record, S_out, P_out):
+def _submit_recursions(streams, Phi, Psi, GB, gb_rows, F, Gm, dt, noise, S, Pj, record, S_out, P_out):
     """Queue every step of a chunk: S and the noise covariances Pj (padded augmented,
     (J, n+3, n+3)) are updated in place; the states after the steps with record >= 0
     go to those slots of S_out and P_out."""
     n = F.shape[1]
-    streams.submit(0, lambda _: affine_recursion(Phi, D, S, record, S_out))
+    GB = np.ascontiguousarray(GB)  # a copy only of a broadcast stack (a vehicle at rest)
+    streams.submit(0, lambda _: affine_recursion(Phi, Psi, GB, gb_rows, S, record, S_out))
     for j, src in enumerate(noise):
         G = Gm[:, :, list(src.channels)]
         r = len(src.channels)
@@ -453,6 +465,7 @@ def analyse(path, sensor, *, times_s=None, dt_s: float | None = None, baro="defa
     # the parameters in channel order inside (each channel's input columns one block),
     # back in the sources' order at the end
     order = sources.channel_order()
+    gb_rows = _input_rows(baro)
     S = sources.initial_state(float(ref0.lat_rad[0]), float(ref0.h_m[0]), ref0.C_nb[0], ref0.euler_rad[0],
                               n, earth=earth)[:, order]
     noise = sources.noise
@@ -482,18 +495,19 @@ def analyse(path, sensor, *, times_s=None, dt_s: float | None = None, baro="defa
             # (one thread: the other core runs the previous chunks' recursions)
             d = van_loan(F, dt, B=np.broadcast_to(np.eye(n), F.shape), threads=1 if _THREADS > 1 else None)
             n_expm += d.n_expm
-            D = d.Gamma @ GB  # (k, n, P)
-            Phi = d.Phi
+            Phi, Psi = d.Phi, d.Gamma
             # Runs of identical consecutive steps (a vehicle at rest, a steady cruise) with no
             # output inside are applied at once by repeated squaring; other steps one by one.
             # Identical inputs give bit-identical discrete models (van_loan computes a
             # repeated step once), so the runs are found on the inputs.
             m = c1 - c0
             same = np.zeros(m, dtype=bool)
-            same[1:] = ((dt[1:] == dt[:-1]) & np.all(F[1:] == F[:-1], axis=(1, 2))
-                        & np.all(GB[1:] == GB[:-1], axis=(1, 2)))
-            if J:
-                same[1:] &= np.all(Gm[1:] == Gm[:-1], axis=(1, 2))
+            same[1:] = (dt[1:] == dt[:-1]) & np.all(F[1:] == F[:-1], axis=(1, 2))
+            cand = np.flatnonzero(same)  # few along a manoeuvre: compare the rest only there
+            if cand.size:
+                same[cand] = np.all(GB[cand] == GB[cand - 1], axis=(1, 2))
+                if J:
+                    same[cand] &= np.all(Gm[cand] == Gm[cand - 1], axis=(1, 2))
             brk = np.ones(m, dtype=bool)
             brk[1:] = ~same[1:] | is_out[c0 + 1:c0 + m]
             starts = np.flatnonzero(brk)
@@ -503,13 +517,14 @@ def analyse(path, sensor, *, times_s=None, dt_s: float | None = None, baro="defa
                     Phia, Qda, k_expm = _noise_augmented(noise, F, Gm, dt, starts)
                     n_expm += k_expm
                 ends = np.append(starts[1:], m)
-                for i, e in zip(starts, ends):
+                D = Psi[starts] @ GB[starts]  # the input over each run's step
+                for r, (i, e) in enumerate(zip(starts, ends)):
                     if e - i == 1:
-                        S = _affine_step(Phi[i], S, D[i])
+                        S = _affine_step(Phi[i], S, D[r])
                         if J:
                             Pj = _covariance_step(Phia[i], Pj, Qda[i])
                     else:
-                        A, b = _power(Phi[i], D[i], e - i, _affine_step)
+                        A, b = _power(Phi[i], D[r], e - i, _affine_step)
                         S = _affine_step(A, S, b)
                         if J:
                             A, Q = _power(Phia[i], Qda[i], e - i, _covariance_step)
@@ -519,7 +534,8 @@ def analyse(path, sensor, *, times_s=None, dt_s: float | None = None, baro="defa
                 # every step differs (a manoeuvring vehicle): compiled sequential recursions,
                 # in worker threads while the next chunk is built
                 S = np.ascontiguousarray(S)  # the same array while chunks are pending
-                _submit_recursions(streams, Phi, D, F, Gm, dt, noise, S, Pj, slot[c0 + 1:c1 + 1], S_out, P_out)
+                _submit_recursions(streams, Phi, Psi, GB, gb_rows, F, Gm, dt, noise, S, Pj, slot[c0 + 1:c1 + 1],
+                                   S_out, P_out)
                 n_expm += m * J
             if progress is not None:
                 progress(c1, K)

@@ -8,7 +8,7 @@ independent recursions run in parallel threads).
 
 * sensitivities (and signed responses) of the random constants::
 
-      S_{k+1} = Phi_k S_k + D_k
+      S_{k+1} = Phi_k S_k + Psi_k <G b>_k
 
 * the covariance of a white-noise source::
 
@@ -39,21 +39,31 @@ import numpy as np
 
 
 @numba.njit(cache=True, nogil=True)
-def affine_recursion(Phi, D, x, record, out):  # pragma: no cover - compiled
-    """S_{k+1} = Phi_k S_k + D_k for every step; x (n, P) is updated in place."""
+def affine_recursion(Phi, Psi, GB, gb_rows, x, record, out):  # pragma: no cover - compiled
+    """S_{k+1} = Phi_k S_k + Psi_k <G b>_k for every step; x (n, P) is updated in place.
+
+    Only the rows ``gb_rows`` of <G b> can be non-zero (the inputs drive the attitude,
+    velocity and baro-loop rows), so Psi <G b> skips the others.
+    """
     K, n, _ = Phi.shape
     P = x.shape[1]
     y = np.empty((n, P))
     for k in range(K):
         for i in range(n):
             for p in range(P):
-                y[i, p] = D[k, i, p]
+                y[i, p] = 0.0
             for j in range(n):
                 a = Phi[k, i, j]
-                if a != 0.0:
-                    for p in range(P):
-                        y[i, p] += a * x[j, p]
-        x[:, :] = y
+                for p in range(P):
+                    y[i, p] += a * x[j, p]
+            for jj in range(gb_rows.size):
+                j = gb_rows[jj]
+                a = Psi[k, i, j]
+                for p in range(P):
+                    y[i, p] += a * GB[k, j, p]
+        for i in range(n):
+            for p in range(P):
+                x[i, p] = y[i, p]
         s = record[k]
         if s >= 0:
             out[s] = x

@@ -30,10 +30,11 @@ has rank r, so everything follows from n x r series (X = F h):
 and, for white noise, exp(F s) G_j = sum_k (s/h)^k w_k with w_0 = G_j,
 w_k = X w_(k-1) / k, and Qd = h sum_(k,l) w_k q w_l^T / (k + l + 1).
 
-The series are summed until two consecutive terms are below `_TOL` of the
-largest term of the step, and the double sums keep the pairs (k, l) with
-||u_k|| ||u_l|| above `_TOL` of the largest term squared.  The INS error dynamics are nearly nilpotent, so
-the terms fall off fast even for ||F h|| of a few (7 to 9 terms on the
+The series are summed until a term is below `_TOL` of the largest term of
+the step while ||X||_F / (k + 2) <= 1/2, which bounds the rest of the series
+by that term (||u_(k+1)|| <= ||X|| ||u_k|| / (k + 2)); the double sums keep the
+pairs (k, l) with ||u_k|| ||u_l|| above `_TOL` of the largest term squared.  The INS error dynamics are nearly nilpotent, so
+the terms fall off fast even for ||F h|| of a few (7 to 8 terms on the
 flight at 0.1 s steps).  Steps with ||F h||_F above `_FAST_NORM`, beta h
 above 1, a largest term more than `_GROWTH` times the first (round-off in
 the sums grows with it), or no convergence within `_KMAX` terms are computed
@@ -114,7 +115,8 @@ def _series(F, h, G, q, beta, shaped, Gamma, Qxx, Qxe, bad):  # pragma: no cover
                 x = F[k, i, j] * hk
                 XT[j, i] = x
                 nrm += x * x
-        if not (np.sqrt(nrm) <= _FAST_NORM and c <= 1.0):
+        xn = np.sqrt(nrm)
+        if not (xn <= _FAST_NORM and c <= 1.0):
             bad[k] = True
             continue
         scale0 = hk if shaped else 1.0
@@ -127,7 +129,7 @@ def _series(F, h, G, q, beta, shaped, Gamma, Qxx, Qxe, bad):  # pragma: no cover
         n0 = np.sqrt(n0)
         nrm_t[0] = n0
         big = n0
-        run = 0
+        done = False
         coef = 1.0
         kt = 1
         for t in range(1, _KMAX):
@@ -156,13 +158,12 @@ def _series(F, h, G, q, beta, shaped, Gamma, Qxx, Qxe, bad):  # pragma: no cover
             if nt > big:
                 big = nt
             kt = t + 1
-            if nt <= _TOL * big:
-                run += 1
-                if run >= 2:
-                    break
-            else:
-                run = 0
-        if run < 2 or big > _GROWTH * n0:
+            # the tail: ||u_(j+1)|| <= (||X|| ||u_j|| + |coef_(j+1)| ||u_0||) / (j + 2), so once
+            # ||X|| / (t + 2) <= 1/2 the terms after u_t sum to at most ||u_t|| (+ coef terms)
+            if nt <= _TOL * big and xn * inv[t + 2] <= 0.5 and abs(coef) * c <= _TOL:
+                done = True
+                break
+        if not done or big > _GROWTH * n0:
             bad[k] = True
             continue
         # the pairs (l, m) of the double sum whose bound ||u_l|| ||u_m|| is above _TOL of the
@@ -171,6 +172,8 @@ def _series(F, h, G, q, beta, shaped, Gamma, Qxx, Qxe, bad):  # pragma: no cover
         # V[a, l] = sum_m u[m, a] / (l + m + 2 off + 1), over the kept pairs
         for a in range(r):
             for l in range(kt):
+                if nrm_t[l] * big <= thr:
+                    continue  # no kept pair
                 for j in range(n):
                     V[a, l, j] = 0.0
                 for m in range(kt):

@@ -93,6 +93,21 @@ def test_step_length_convergence_on_flight():
     assert np.abs(a.response().pos_n_m - b.response().pos_n_m).max() < 0.01
 
 
+@pytest.mark.parametrize("case, tol", [("flight", 1e-6), ("ballistic", 2e-5)])
+def test_default_step_discretization_error(case, tol):
+    """The midpoint model at the default 0.1 s step against 0.005 s steps (the
+    O(dt^2) error shrinks 400x): relative sigma errors seen 1.8e-7 (flight) and
+    4.8e-6 (ballistic); the tolerance leaves 5x."""
+    path = scenario(case)
+    T = path.duration_s
+    times = [T / 3, 2 * T / 3, T]
+    sensor = load_sensor("dtg-t100")
+    coarse = analyse(path, sensor, times_s=times).sigma().iloc[:, 1:]
+    fine = analyse(path, sensor, times_s=times, dt_s=0.005).sigma().iloc[:, 1:]
+    rel = (np.abs(coarse - fine) / fine.abs()).to_numpy()
+    assert np.nanmax(rel) < tol
+
+
 def _joint_covariance(path, sensor, baro, times, dt_s):
     """The error-state covariance of one jointly propagated system at ``times``.
 

@@ -22,17 +22,38 @@ def steps():
 
 
 def test_affine_recursion(steps):
-    rng, Phi, D, _, record, at = steps
+    """S <- Phi S + Psi <G b> with <G b> non-zero only in the rows ``gb_rows``."""
+    rng, Phi, _, _, record, at = steps
+    Psi = 0.1 * rng.standard_normal((K, N, N))
+    gb_rows = np.array([0, 1, 2, 3, 4, 5, 8, 9])
+    GB = np.zeros((K, N, P))
+    GB[:, gb_rows] = rng.standard_normal((K, gb_rows.size, P))
     x0 = rng.standard_normal((N, P))
     x = x0.copy()
     out = np.zeros((at.size, N, P))
-    affine_recursion(Phi, D, x, record, out)
+    affine_recursion(Phi, Psi, GB, gb_rows, x, record, out)
     ref, y = [], x0.copy()
     for k in range(K):
-        y = Phi[k] @ y + D[k]
+        y = Phi[k] @ y + Psi[k] @ GB[k]
         ref.append(y)
     assert np.allclose(out, np.array(ref)[at], rtol=1e-12, atol=1e-12 * np.abs(y).max())
     assert np.allclose(x, y, rtol=1e-12, atol=1e-12 * np.abs(y).max())
+
+
+def test_input_rows_cover_every_input():
+    """The rows the sensitivity kernel reads of <G b> hold every non-zero of G."""
+    from covana.error_model import G_matrix
+    from covana.frames import euler_to_dcm
+    from covana.propagate import _input_rows
+    from covana.strapdown import BaroLoop
+
+    rng = np.random.default_rng(7)
+    for baro in (None, BaroLoop.from_time_constant(100.0, lat_rad=0.6)):
+        rows = _input_rows(baro)
+        G = G_matrix(euler_to_dcm(rng.uniform(-3, 3, (50, 3))), baro=baro)
+        others = np.setdiff1d(np.arange(G.shape[1]), rows)
+        assert np.all(G[:, others] == 0.0)
+        assert np.all(np.any(G[:, rows] != 0.0, axis=(0, 2)))
 
 
 def test_white_covariance_recursion(steps):
