@@ -388,13 +388,14 @@ def build_parser() -> argparse.ArgumentParser:
     _baro_args(p)
     p.set_defaults(func=cmd_simulate)
 
-    from covana import allocate, spec, trade
+    from covana import allocate, gui, spec, trade
     from covana.report import register as register_report
 
     trade.register(sub)
     spec.register(sub)
     allocate.register(sub)
     register_report(sub)
+    gui.register(sub)
     return parser
 
 

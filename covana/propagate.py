@@ -232,6 +232,8 @@ def _step_averages(path, t0, t1, sources, baro, earth, order=None):
     for c in np.unique(rows):
         q = np.flatnonzero(rows == c)
         nz = np.flatnonzero(np.any(G[:, :, :, c] != 0.0, axis=(0, 1)))
+        if nz.size == 0:
+            continue  # a channel that drives nothing (the baro input without the baro loop)
         blk = np.swapaxes(Gw[:, :, nz, c], 1, 2) @ signal[:, :, q]  # (K, rows, params of c)
         cols = column[params[q]]
         if np.array_equal(cols, cols[0] + np.arange(cols.size)):  # one block of columns

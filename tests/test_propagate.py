@@ -236,6 +236,21 @@ def test_budget_contributions_add_up():
     assert np.allclose(v_param.sum(-1) + v_noise.sum(-1), total, rtol=1e-10)
 
 
+def test_free_inertial_ignores_the_baro_terms():
+    """Without the baro loop the barometer's bias and noise drive nothing: their
+    sensitivities and covariance are exactly zero, the rest as with no baro terms."""
+    spec = {"name": "with-baro", "gyro": {"bias": "0.1 deg/h"}, "accel": {"bias": "50 ug"},
+            "baro": {"bias": "5 m", "noise": {"sigma": "2 m", "model": "gauss-markov", "tau": "60 s"}}}
+    path = scenario("flight").with_duration(60.0)
+    a = analyse(path, sensor_from_dict(spec), times_s=[30.0, 60.0], baro=None)
+    baro_p = [i for i, p in enumerate(a.sources.parameters) if p.source.startswith("baro")]
+    assert baro_p and np.all(a.S[:, :, baro_p] == 0.0)
+    assert np.all(a.P_noise == 0.0)
+    del spec["baro"]
+    b = analyse(path, sensor_from_dict(spec), times_s=[30.0, 60.0], baro=None)
+    assert np.allclose(a.sigma().iloc[:, 1:], b.sigma().iloc[:, 1:], rtol=1e-12)
+
+
 def test_bad_times():
     from covana.errors import CovanaValueError
 

@@ -1,0 +1,361 @@
+"""The covana GUI: error budgets, sigma histories, sensor trades and eigen-periods in a browser.
+
+For engineers who would rather not write code: pick a trajectory and a sensor
+(built-in, or a TOML file of your own), the output times and the model, and
+read the per-source budget, the 1-sigma history, a comparison of sensors and
+the eigen-period checks.  Every number is the library's (`covana.propagate`,
+`covana.budget`, `covana.modes`); the page only lays them out.
+
+Run with ``covana gui`` (needs the ``gui`` extra: ``pip install -e '.[gui]'``),
+which starts Streamlit on this module's page, `covana/gui_app.py`.
+
+The page is built by :func:`render`; the work behind it by plain functions
+(:func:`load_case`, :func:`run_analysis`, :func:`history`, :func:`trade_table`,
+:func:`mode_table`), which raise covana's errors for bad input: the page shows
+them as one red line and keeps what it has already shown.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from covana.errors import CovanaError, CovanaValueError
+
+#: The page the ``covana gui`` command serves.
+APP = Path(__file__).with_name("gui_app.py")
+
+#: Quantities offered for the sigma history, with their default selection.
+HISTORY_DEFAULT = ("horiz_m", "pos_d_m", "heading_arcsec")
+
+#: Headline numbers: (quantity, label).
+HEADLINE = (("horiz_m", "horizontal DRMS (m)"), ("cep50_m", "CEP50 (m)"), ("pos_d_m", "down (m)"),
+            ("heading_arcsec", "heading (arcsec)"))
+
+FILE_CHOICE = "a file..."
+
+
+@dataclass(frozen=True)
+class Case:
+    """The inputs of one analysis, as the page collected them (all hashable)."""
+
+    scenario: str  # a built-in name or a file path
+    sensor: str  # a catalogue name or a file path
+    times_s: tuple
+    dt_s: float | None
+    baro_tau_s: float | None  # None: free inertial vertical channel
+    duration_s: float | None = None  # a stationary scenario's duration
+
+
+def parse_times(text: str, duration_s: float) -> tuple:
+    """Output times from "100, 300, 600" (s), checked against the trajectory's duration."""
+    try:
+        vals = sorted({float(x) for x in text.replace(" ", "").split(",") if x})
+    except ValueError:
+        raise CovanaValueError(f"output times: expected comma-separated seconds such as 100, 300, 600, "
+                               f"found {text!r}") from None
+    if not vals:
+        raise CovanaValueError("output times: expected at least one time in s")
+    bad = [v for v in vals if not np.isfinite(v) or v < 0 or v > duration_s * (1 + 1e-12)]
+    if bad:
+        raise CovanaValueError(f"output times: expected times within 0..{duration_s:g} s (the trajectory), "
+                               f"found {bad[0]:g} s")
+    return tuple(vals)
+
+
+def format_value(v: float) -> str:
+    """A headline number: 4 significant digits, whole numbers with separators from 10^4."""
+    if not np.isfinite(v):
+        return "n/a"
+    return f"{v:,.0f}" if abs(v) >= 1e4 else f"{v:.4g}"
+
+
+def default_times(duration_s: float) -> str:
+    """Quarter, half and end of the trajectory, as the CLI chooses them."""
+    ts = sorted({float(np.floor(duration_s / 4)), float(np.floor(duration_s / 2)), float(duration_s)} - {0.0})
+    return ", ".join(f"{t:g}" for t in ts)
+
+
+def load_case(scenario: str, sensor: str, duration_s: float | None = None):
+    """The path and sensor model of a built-in name or a file path each."""
+    from covana import trajectory as tr
+    from covana.propagate import is_stationary
+    from covana.sensors import load_sensor
+
+    path = tr.load_path(scenario)
+    if duration_s is not None and is_stationary(path):
+        if not (np.isfinite(duration_s) and duration_s > 0):
+            raise CovanaValueError(f"duration: expected a positive time, found {duration_s:g} h")
+        path = path.with_duration(float(duration_s))
+    return path, load_sensor(sensor)
+
+
+def _baro(path, tau_s):
+    from covana.strapdown import BaroLoop
+
+    if tau_s is None:
+        return None
+    if not (np.isfinite(tau_s) and tau_s > 0):
+        raise CovanaValueError(f"baro time constant: expected a positive time in s, found {tau_s:g}")
+    return BaroLoop.at_path_start(path, float(tau_s))
+
+
+def run_analysis(case: Case):
+    """The one-pass analysis of a case at its output times (`covana.propagate.analyse`)."""
+    from covana.propagate import analyse
+
+    path, sensor = load_case(case.scenario, case.sensor, case.duration_s)
+    return analyse(path, sensor, times_s=list(case.times_s), dt_s=case.dt_s, baro=_baro(path, case.baro_tau_s))
+
+
+def history(case: Case, n_points: int = 300):
+    """1-sigma of every quantity on a uniform grid of about ``n_points`` times."""
+    from covana.propagate import analyse
+
+    path, sensor = load_case(case.scenario, case.sensor, case.duration_s)
+    times = np.linspace(0.0, path.duration_s, n_points + 1)
+    a = analyse(path, sensor, times_s=times, dt_s=case.dt_s, baro=_baro(path, case.baro_tau_s))
+    return a.sigma()
+
+
+def trade_table(case: Case, sensors, quantities, *, run=run_analysis):
+    """Total 1-sigma of ``quantities`` at the last output time for each sensor (rows);
+    ``run`` analyses a case (the page passes its cached `run_analysis`)."""
+    import pandas as pd
+
+    rows = []
+    for name in sensors:
+        a = run(Case(case.scenario, name, case.times_s, case.dt_s, case.baro_tau_s, case.duration_s))
+        rows.append(pd.Series(a.sigma().iloc[-1][list(quantities)], name=name))
+    df = pd.DataFrame(rows)
+    df.index.name = f"sensor (1-sigma at {case.times_s[-1]:g} s)"
+    return df
+
+
+def mode_table(case: Case):
+    """Eigen-periods of the stationary error model at the trajectory's start point."""
+    import pandas as pd
+
+    from covana.modes import eigen_periods
+    from covana.strapdown import BaroLoop
+
+    path, _ = load_case(case.scenario, case.sensor, case.duration_s)
+    ref0 = path.evaluate(np.array([0.0]))
+    lat, h = float(ref0.lat_rad[0]), float(ref0.h_m[0])
+    baro = None if case.baro_tau_s is None else BaroLoop.from_time_constant(case.baro_tau_s, lat_rad=lat, h_m=h)
+    rep = eigen_periods(lat, h, baro=baro)
+    def span(t_s, long):  # minutes, or hours for the long modes (as `covana modes` prints)
+        return f"{t_s / 3600:.4f} h" if long else f"{t_s / 60:.3f} min"
+
+    df = pd.DataFrame([{"mode": p.name, "period": span(p.period_s, p.expected_s > 6 * 3600),
+                        "expected": span(p.expected_s, p.expected_s > 6 * 3600),
+                        "error_percent": 100 * (p.period_s / p.expected_s - 1), "pass": p.passed}
+                       for p in rep.periods])
+    return df, rep, np.degrees(lat), h
+
+
+# -------------------------------------------------------------------------------------------------
+# the page
+
+
+def _choose_file(st, label, key, suffixes):
+    """A path typed or uploaded (uploads are kept in a temporary file for the session)."""
+    typed = st.sidebar.text_input(f"{label} file path", key=f"{key}_path", help=f"a {'/'.join(suffixes)} file")
+    up = st.sidebar.file_uploader(f"or upload a {label} file", type=[s.lstrip(".") for s in suffixes],
+                                  key=f"{key}_upload")
+    if up is not None:
+        import tempfile
+
+        folder = Path(tempfile.gettempdir()) / "covana-gui"
+        folder.mkdir(exist_ok=True)
+        target = folder / os.path.basename(up.name)
+        target.write_bytes(up.getvalue())
+        return str(target)
+    return typed.strip()
+
+
+def _number_columns(df, fmt="%.4g"):
+    """Four significant digits (or ``fmt``) in every numeric column of a table."""
+    import streamlit as st
+
+    from pandas.api.types import is_bool_dtype, is_numeric_dtype
+
+    return {c: st.column_config.NumberColumn(format=fmt) for c in df.columns
+            if is_numeric_dtype(df[c]) and not is_bool_dtype(df[c])}
+
+
+def _sidebar(st):
+    from covana.sensors import CATALOGUE
+    from covana.trajectory import SCENARIOS
+
+    sb = st.sidebar
+    sb.header("Trajectory")
+    scen_choice = sb.selectbox("scenario", list(SCENARIOS) + [FILE_CHOICE], index=list(SCENARIOS).index("flight"),
+                               key="scenario")
+    scenario = _choose_file(st, "trajectory", "scenario", [".toml", ".csv"]) if scen_choice == FILE_CHOICE \
+        else scen_choice
+    duration_s = None
+    if scen_choice == "stationary":
+        duration_s = 3600.0 * sb.number_input("duration (h)", min_value=0.1, max_value=200.0, value=41.0,
+                                               step=1.0, key="duration_h")
+    sb.header("Sensor")
+    names = sorted(CATALOGUE)
+    sens_choice = sb.selectbox("sensor", names + [FILE_CHOICE], index=names.index("dtg-t100"), key="sensor")
+    sensor = _choose_file(st, "sensor", "sensor", [".toml"]) if sens_choice == FILE_CHOICE else sens_choice
+    sb.header("Analysis")
+    times_text = sb.text_input("output times (s)", key="times", placeholder="a quarter, half and the end",
+                               help="comma-separated, e.g. 100, 300, 600; empty: a quarter, half and the "
+                                    "end of the trajectory")
+    dt = sb.number_input("model step (s, 0: default)", min_value=0.0, value=0.0, step=0.05, format="%.3f",
+                         key="dt_s", help="default 0.1 s moving, 10 s at rest")
+    damped = sb.checkbox("baro-damped vertical channel", value=True, key="baro")
+    tau = sb.number_input("baro loop time constant (s)", min_value=1.0, value=100.0, step=10.0, key="baro_tau_s",
+                          disabled=not damped)
+    by = sb.radio("budget rows", ["group", "axis"], horizontal=True, key="by")
+    return scenario, duration_s, sensor, times_text, (dt or None), (tau if damped else None), by
+
+
+def render(st):
+    """Build the page with the Streamlit module ``st`` (see `covana/gui_app.py`)."""
+    from covana.budget import BUDGET_QUANTITIES, budget, budget_table
+    from covana.sensors import CATALOGUE
+
+    st.set_page_config(page_title="covana", layout="wide")
+    st.title("covana: SDINS error budget")
+    scenario, duration_s, sensor, times_text, dt_s, tau, by = _sidebar(st)
+    if not scenario or not sensor:
+        st.info("Choose a trajectory and a sensor file in the sidebar.")
+        return
+
+    @st.cache_resource(show_spinner=False, max_entries=32)
+    def cached_analysis(case):
+        return run_analysis(case)
+
+    @st.cache_resource(show_spinner=False, max_entries=16)
+    def cached_history(case):
+        return history(case)
+
+    try:
+        path, _ = load_case(scenario, sensor, duration_s)
+        times = parse_times(times_text, path.duration_s) if times_text.strip() else \
+            parse_times(default_times(path.duration_s), path.duration_s)
+        case = Case(scenario, sensor, times, dt_s, tau, duration_s)
+        with st.spinner("propagating..."):
+            a = cached_analysis(case)
+    except CovanaError as exc:
+        st.error(str(exc))
+        return
+
+    sig = a.sigma()
+    last = sig.iloc[-1]
+    st.caption(f"{sensor} on {scenario} ({path.duration_s:g} s), "
+               f"{'baro-damped, tau ' + format(tau, 'g') + ' s' if tau else 'free inertial vertical channel'}, "
+               f"{a.info['n_steps']} model steps of {a.info['dt_s']:g} s")
+    cols = st.columns(len(HEADLINE))
+    for col, (q, label) in zip(cols, HEADLINE):
+        col.metric(f"{label} at {last.time_s:g} s", format_value(last[q]))
+
+    tab_budget, tab_hist, tab_trade, tab_modes, tab_resp = st.tabs(
+        ["Budget", "Sigma history", "Sensor trade", "Eigen-periods", "Response"])
+
+    with tab_budget:
+        long = budget(a, by=by)
+        c1, c2 = st.columns(2)
+        t_sel = c1.selectbox("time (s)", list(a.time_s), index=len(a.time_s) - 1, key="budget_time",
+                             format_func=lambda t: f"{t:g}")
+        q = c2.selectbox("sources ranked by", list(BUDGET_QUANTITIES),
+                         index=list(BUDGET_QUANTITIES).index("horiz_m"), key="budget_quantity")
+        table = budget_table(long, t_sel)
+        ranked = table.drop("total").sort_values(q, ascending=False).index.tolist() + ["total"]
+        st.dataframe(table.loc[ranked], width="stretch", column_config=_number_columns(table))
+        share = budget_table(long, t_sel, value="percent")[q].drop("total")
+        share = share[share > 0].rename("percent").rename_axis("source").reset_index()
+        st.bar_chart(share, x="source", y="percent", horizontal=True, sort="-percent",
+                     x_label="", y_label=f"percent of the variance of {q} at {t_sel:g} s")
+        st.download_button("budget as CSV", long.to_csv(index=False), file_name="budget.csv", mime="text/csv")
+
+    with tab_hist:
+        chosen = st.multiselect("quantities (1-sigma)", list(BUDGET_QUANTITIES) + ["cep50_m"],
+                                default=list(HISTORY_DEFAULT), key="history_quantities")
+        if chosen:
+            try:
+                h = cached_history(case)
+            except CovanaError as exc:
+                st.error(str(exc))
+            else:
+                grid = st.columns(2)
+                for i, qty in enumerate(chosen):  # one chart a quantity: their units differ
+                    with grid[i % 2]:
+                        st.line_chart(h.set_index("time_s")[[qty]], x_label="time (s)", y_label=f"1-sigma {qty}",
+                                      height=260)
+                st.download_button("history as CSV", h.to_csv(index=False), file_name="sigma_history.csv",
+                                   mime="text/csv")
+
+    with tab_trade:
+        others = [s for s in sorted(CATALOGUE) if s != sensor]
+        compare = st.multiselect("compare with", others, key="trade_sensors")
+        tq = st.multiselect("quantities", list(BUDGET_QUANTITIES) + ["cep50_m"],
+                            default=["horiz_m", "pos_d_m", "heading_arcsec"], key="trade_quantities")
+        if tq:
+            try:
+                table = trade_table(case, [sensor] + compare, tq, run=cached_analysis)
+            except CovanaError as exc:
+                st.error(str(exc))
+            else:
+                st.dataframe(table, width="stretch", column_config=_number_columns(table))
+
+    with tab_modes:
+        try:
+            df, rep, lat_deg, h_m = mode_table(case)
+        except CovanaError as exc:
+            st.error(str(exc))
+        else:
+            st.write(f"Stationary error model at the start point, {lat_deg:.4g} deg, {h_m:g} m "
+                     f"(tolerance {100 * rep.periods[0].rtol:g} %).")
+            st.dataframe(df, width="stretch", hide_index=True, column_config=_number_columns(df, "%.3g"))
+            v = rep.vertical
+            st.write("vertical channel: " + (f"damped, time constant {v['time_constant_s']:.1f} s" if v["stable"]
+                                             else "unstable (free inertial)"))
+
+    with tab_resp:
+        st.write("Signed error caused by the sensor's parameter values (the paper's figures); "
+                 "noise sources have zero mean.")
+        resp = a.response()
+        st.dataframe(resp, width="stretch", hide_index=True, column_config=_number_columns(resp))
+
+
+# -------------------------------------------------------------------------------------------------
+# the command
+
+
+def cmd_gui(args) -> int:
+    """Serve the page with Streamlit until interrupted; returns Streamlit's exit status."""
+    import importlib.util
+    import subprocess
+    import sys
+
+    if importlib.util.find_spec("streamlit") is None:
+        raise CovanaValueError("covana gui needs Streamlit, which is not installed: "
+                               "pip install -e '.[gui]' (or pip install streamlit)")
+    if not 0 < args.port < 65536:
+        raise CovanaValueError(f"--port: expected a TCP port 1..65535, found {args.port}")
+    cmd = [sys.executable, "-m", "streamlit", "run", str(APP), "--server.port", str(args.port),
+           "--server.headless", "true" if args.headless else "false", "--browser.gatherUsageStats", "false"]
+    try:
+        return subprocess.call(cmd)
+    except KeyboardInterrupt:  # pragma: no cover - interactive
+        return 0
+
+
+def register(subparsers):
+    """Add the ``gui`` sub-command to an argparse sub-parsers object."""
+    p = subparsers.add_parser("gui", help="the error budget, sigma history, trade and eigen-periods in a browser",
+                              description="Serve covana's page (Streamlit) at http://localhost:PORT; stop with "
+                                          "Ctrl-C. Needs the gui extra: pip install -e '.[gui]'.")
+    p.add_argument("--port", type=int, default=8501, help="TCP port (default 8501)")
+    p.add_argument("--headless", action="store_true", help="do not open a browser window")
+    p.set_defaults(func=cmd_gui)
+    return p

@@ -1,0 +1,166 @@
+"""The GUI page shows the library's numbers, reports bad input in one line, and is served."""
+
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from covana.budget import budget, budget_table
+from covana.errors import CovanaValueError
+from covana.gui import APP, FILE_CHOICE, parse_times
+from covana.propagate import analyse
+from covana.sensors import load_sensor
+from covana.strapdown import BaroLoop
+from covana.trajectory import scenario
+
+AppTest = pytest.importorskip("streamlit.testing.v1").AppTest
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _page():
+    at = AppTest.from_file(str(APP), default_timeout=120)
+    at.run()
+    return at
+
+
+def _library_sigma(path, sensor, times, tau=100.0):
+    return analyse(path, sensor, times_s=times, baro=BaroLoop.at_path_start(path, tau)).sigma()
+
+
+def _metric(at, label_start):
+    (m,) = [m for m in at.metric if m.label.startswith(label_start)]
+    return float(m.value.replace(",", ""))
+
+
+def _no_trouble(at):
+    assert not at.exception, [e.value for e in at.exception]
+    assert not at.error, [e.value for e in at.error]
+
+
+def test_default_page_shows_the_library_budget():
+    at = _page()
+    _no_trouble(at)
+    sig = _library_sigma(scenario("flight"), load_sensor("dtg-t100"), [150.0, 300.0, 600.0])
+    assert _metric(at, "horizontal DRMS (m) at 600 s") == pytest.approx(sig.horiz_m.iloc[-1], rel=1e-3)
+    assert _metric(at, "heading (arcsec) at 600 s") == pytest.approx(sig.heading_arcsec.iloc[-1], rel=1e-3)
+    a = analyse(scenario("flight"), load_sensor("dtg-t100"), times_s=[150.0, 300.0, 600.0])
+    table = budget_table(budget(a), 600.0)
+    shown = at.tabs[0].dataframe[0].value
+    assert sorted(shown.index) == sorted(table.index) and shown.index[-1] == "total"
+    assert np.allclose(shown.loc[table.index].to_numpy(dtype=float), table.to_numpy(dtype=float), rtol=1e-9)
+    ranked = shown.horiz_m.drop("total")
+    assert ranked.is_monotonic_decreasing and ranked.index[0] == "gyro.bias"
+
+
+def test_sensor_times_and_baro_follow_the_sidebar():
+    at = _page()
+    at.selectbox(key="sensor").set_value("fog-910")
+    at.text_input(key="times").input("100, 250")
+    at.number_input(key="baro_tau_s").set_value(50.0)
+    at.run()
+    _no_trouble(at)
+    sig = _library_sigma(scenario("flight"), load_sensor("fog-910"), [100.0, 250.0], tau=50.0)
+    assert _metric(at, "down (m) at 250 s") == pytest.approx(sig.pos_d_m.iloc[-1], rel=1e-3)
+    at.checkbox(key="baro").uncheck().run()
+    _no_trouble(at)
+    free = analyse(scenario("flight"), load_sensor("fog-910"), times_s=[100.0, 250.0], baro=None).sigma()
+    assert _metric(at, "down (m) at 250 s") == pytest.approx(free.pos_d_m.iloc[-1], rel=1e-3)
+
+
+def test_sensor_file_and_stationary_duration():
+    at = _page()
+    imu = str(ROOT / "examples" / "my-imu.toml")
+    at.selectbox(key="sensor").set_value(FILE_CHOICE).run()
+    at.text_input(key="sensor_path").input(imu)
+    at.selectbox(key="scenario").set_value("stationary").run()
+    at.number_input(key="duration_h").set_value(2.0)
+    at.run()
+    _no_trouble(at)
+    sig = _library_sigma(scenario("stationary").with_duration(7200.0), load_sensor(imu), [1800.0, 3600.0, 7200.0])
+    assert _metric(at, "horizontal DRMS (m) at 7200 s") == pytest.approx(sig.horiz_m.iloc[-1], rel=1e-3)
+    modes = at.tabs[3].dataframe[0].value
+    assert set(modes["mode"]) >= {"schuler", "foucault", "earth"} and modes["pass"].all()
+
+
+def test_trade_tab_compares_sensors():
+    at = _page()
+    at.multiselect(key="trade_sensors").select("fog-910").run()
+    _no_trouble(at)
+    table = at.tabs[2].dataframe[0].value
+    assert list(table.index) == ["dtg-t100", "fog-910"]
+    for name in table.index:
+        sig = _library_sigma(scenario("flight"), load_sensor(name), [150.0, 300.0, 600.0])
+        assert table.loc[name, "horiz_m"] == pytest.approx(sig.horiz_m.iloc[-1], rel=1e-9)
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("times", "100, abc", "output times: expected comma-separated seconds"),
+    ("times", "100, 900", "output times: expected times within 0..600 s"),
+    ("sensor_path", "/no/such/imu.toml", "no/such/imu.toml"),
+])
+def test_bad_input_is_one_red_line(field, value, message):
+    at = _page()
+    if field == "sensor_path":
+        at.selectbox(key="sensor").set_value(FILE_CHOICE).run()
+    at.text_input(key=field).input(value).run()
+    assert not at.exception
+    assert len(at.error) == 1 and message in at.error[0].value
+    assert not at.metric  # nothing half-computed is shown
+
+
+def test_format_value():
+    from covana.gui import format_value
+
+    assert format_value(53031.4) == "53,031" and format_value(109.63) == "109.6"
+    assert format_value(0.012345) == "0.01235" and format_value(float("nan")) == "n/a"
+
+
+def test_parse_times():
+    assert parse_times("300, 100,100", 600.0) == (100.0, 300.0)
+    for text in ("", "x", "-1", "nan", "601"):
+        with pytest.raises(CovanaValueError, match="output times"):
+            parse_times(text, 600.0)
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_covana_gui_serves_the_page():
+    """`covana gui` starts Streamlit on the page: its health check answers."""
+    port = _free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "covana.cli", "gui", "--headless", "--port", str(port)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 90
+        while True:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/_stcore/health", timeout=2) as r:
+                    assert r.read().decode().strip() == "ok"
+                    break
+            except OSError:
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    out = proc.stdout.read().decode() if proc.poll() is not None else ""
+                    pytest.fail(f"covana gui did not come up on port {port}: {out}")
+                time.sleep(0.5)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def test_covana_gui_without_streamlit_says_how_to_install(monkeypatch, capsys):
+    import importlib.util
+
+    from covana.cli import main
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "streamlit" else real(name, *a))
+    assert main(["gui"]) == 2
+    assert "pip install -e '.[gui]'" in capsys.readouterr().err
