@@ -13,7 +13,7 @@ propagate P = Phi P Phi^T + Qd with a fresh scipy matrix exponential of the
 Van Loan block at every step.  It is timed building the error model once per
 run (as a per-source script would) and, more strictly, once for all runs.  It is timed on
 a leading stretch of the case and extrapolated linearly in the number of steps
-(the per-step cost is constant); the stretch is printed.
+(the per-step cost is constant), best of 2; the stretch is printed.
 
 Run: python benchmarks/bench_budget.py [--full-naive]
 """
@@ -24,6 +24,7 @@ import argparse
 import time
 
 import numpy as np
+from _timing import best_of
 from scipy.linalg import expm
 
 from covana.budget import budget
@@ -87,27 +88,17 @@ def naive_budget(path, sensor, dt_s, n_steps, baro, by="group", shared_model=Fal
     return out
 
 
-def timed(fn, repeat=1):
-    best = np.inf
-    for _ in range(repeat):
-        t = time.perf_counter()
-        res = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, res
-
-
 def case(label, path, sensor, dt_s, times, naive_steps, baro, full_naive):
     K = len(_model_grid(path.duration_s, dt_s, None)) - 1
     run = (lambda: budget(analyse(path, sensor, times_s=times, dt_s=dt_s, baro=baro)))
-    run()  # warm-up: loads the compiled recursions (numba's cache) and fills caches
-    t_engine, a = timed(run, repeat=3)
+    t_engine, a = best_of(run, 3, warm_up=True)
     ns = K if full_naive else min(K, naive_steps)
     how = "measured" if ns == K else f"extrapolated from {ns} of {K} steps"
     print(f"{label}")
     print(f"  {'model steps':<28}: {K} x {dt_s:g} s")
     print(f"  {'covana budget':<28}: {t_engine:8.3f} s (every group and every axis, one pass; best of 3)")
     for by, shared in (("group", False), ("group", True), ("axis", False)):
-        t_part, _ = timed(lambda: naive_budget(path, sensor, dt_s, ns, baro, by=by, shared_model=shared))
+        t_part, _ = best_of(lambda: naive_budget(path, sensor, dt_s, ns, baro, by=by, shared_model=shared), 2)
         t_naive = t_part * K / ns
         label = f"naive, one run/{by}" + (", one model" if shared else "")
         print(f"  {label:<28}: {t_naive:8.3f} s ({how}); speed-up {t_naive / t_engine:6.1f} x")

@@ -26,6 +26,7 @@ import argparse
 import time
 
 import numpy as np
+from _timing import best_of
 
 from covana import discretize
 from covana.discretize import _van_loan_scipy, van_loan
@@ -88,15 +89,6 @@ def _warm_memory(mb: int = 2048) -> None:
     np.ones(mb * 2**20 // 8)
 
 
-def _time(fn, repeat: int) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
-
-
 def _rel(a, b) -> float:
     return float((np.abs(a - b).max(axis=(1, 2)) / np.abs(b).max(axis=(1, 2))).max())
 
@@ -126,7 +118,7 @@ def main() -> None:
     total_new = total_old = 0.0
     for label, call, per_step, fields in cases:
         new = call(van_loan)  # warm-up
-        t_new = _time(lambda: call(van_loan), args.repeat)
+        t_new, _ = best_of(lambda: call(van_loan), args.repeat)
         t = time.perf_counter()
         old = call(_van_loan_scipy)
         t_old = time.perf_counter() - t

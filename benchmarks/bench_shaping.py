@@ -16,9 +16,9 @@ Run: python benchmarks/bench_shaping.py [--dt-s 0.01]
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
+from _timing import best_of
 
 from covana.discretize import van_loan
 from covana.earth import WGS84
@@ -28,16 +28,6 @@ from covana.shaping import shaped_noise_terms
 from covana.sources import SourceSet
 from covana.strapdown import BaroLoop
 from covana.trajectory import scenario
-
-
-def _best(fn, repeat):
-    fn()  # warm-up (numba's cache, page faults)
-    best = np.inf
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
 
 
 def main():
@@ -58,9 +48,9 @@ def main():
         r = len(s.channels)
         G = np.ascontiguousarray(Gm[:, :, list(s.channels)])
         beta = 1.0 / s.tau_s
-        t_new = _best(lambda: shaped_noise_terms(F, h, G, s.q, beta), args.repeat)
+        t_new, _ = best_of(lambda: shaped_noise_terms(F, h, G, s.q, beta), args.repeat, warm_up=True)
         A, Q = np.ascontiguousarray(Fa[:, j]), np.ascontiguousarray(Qc[:, j])
-        t_old = _best(lambda: van_loan(A, h, Qc=Q), args.repeat)
+        t_old, _ = best_of(lambda: van_loan(A, h, Qc=Q), args.repeat, warm_up=True)
         new, old = shaped_noise_terms(F, h, G, s.q, beta), van_loan(A, h, Qc=Q)
         err = max(np.abs(new.Gamma - old.Phi[:, :n, n:n + r]).max() / np.abs(old.Phi[:, :n, n:n + r]).max(),
                   np.abs(new.Qxx - old.Qd[:, :n, :n]).max() / np.abs(old.Qd[:, :n, :n]).max(),
