@@ -255,6 +255,29 @@ def cmd_propagate(args) -> int:
     return 0
 
 
+def cmd_linearity(args) -> int:
+    from covana.linearity import check_linearity
+    from covana.propagate import QUANTITIES
+
+    path, sensor = _load_case(args, args.times)
+    c = check_linearity(path, sensor, times_s=args.times, dt_s=args.dt_s, baro=_baro(args, path),
+                        threshold=args.threshold)
+    import pandas as pd
+
+    long = pd.DataFrame([{"quantity": q, "time_s": float(t), "sigma": float(c.sigma[q].iloc[i]),
+                          "second_order_mean": float(c.mean[q].iloc[i]), "ratio": float(c.ratio[q].iloc[i]),
+                          "flagged": bool(c.ratio[q].iloc[i] > c.threshold)}
+                         for q in QUANTITIES for i, t in enumerate(c.ratio.time_s)])
+    if args.format == "table":
+        print(c.summary())
+        with _pd_display():
+            print(c.ratio.set_index("time_s").T.rename_axis("|mean| / sigma").map(lambda v: f"{v:.2g}")
+                  .to_string())
+    else:
+        _emit(long, args.format)
+    return 0 if c.passed else 1
+
+
 def _default_times(duration_s: float):
     """Quarter, half and end of a scenario, on a whole-second grid."""
     return sorted({float(np.floor(duration_s / 4)), float(np.floor(duration_s / 2)), float(duration_s)} - {0.0})
@@ -357,6 +380,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--by", choices=("group", "axis"), default="group")
     p.add_argument("--format", choices=("table", "csv", "json", "md"), default="table")
     p.set_defaults(func=cmd_budget)
+
+    p = sub.add_parser("linearity", help="does the linear model hold? the second-order tilt mean against sigma",
+                       description="The mean error of the second-order tilt term 1/2 (P_phi - tr P_phi I) f_n, "
+                                   "which the linear model omits, against the predicted 1-sigma of every "
+                                   "quantity. Exit 0 when every |mean| / sigma is below --threshold, 1 if any "
+                                   "is above (then check with covana validate), 2 on bad input.")
+    _analysis_args(p)
+    p.add_argument("--threshold", type=_positive("--threshold"), default=0.3,
+                   help="|mean| / sigma flagged (default 0.3: the RMS 4.4 %% above sigma)")
+    p.add_argument("--format", choices=("table", "csv", "json"), default="table")
+    p.set_defaults(func=cmd_linearity)
 
     p = sub.add_parser("propagate", help="1-sigma history of every quantity to CSV")
     _analysis_args(p, times=False)

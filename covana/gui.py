@@ -11,7 +11,7 @@ which starts Streamlit on this module's page, `covana/gui_app.py`.
 
 The page is built by :func:`render`; the work behind it by plain functions
 (:func:`load_case`, :func:`run_analysis`, :func:`history`, :func:`trade_table`,
-:func:`mode_table`), which raise covana's errors for bad input: the page shows
+:func:`linearity`, :func:`mode_table`), which raise covana's errors for bad input: the page shows
 them as one red line and keeps what it has already shown.
 """
 
@@ -135,6 +135,15 @@ def trade_table(case: Case, sensors, quantities, *, run=run_analysis):
     return df
 
 
+def linearity(case: Case):
+    """The second-order tilt check of a case (`covana.linearity.check_linearity`)."""
+    from covana.linearity import check_linearity
+
+    path, sensor = load_case(case.scenario, case.sensor, case.duration_s)
+    return check_linearity(path, sensor, times_s=list(case.times_s), dt_s=case.dt_s,
+                           baro=_baro(path, case.baro_tau_s))
+
+
 def mode_table(case: Case):
     """Eigen-periods of the stationary error model at the trajectory's start point."""
     import pandas as pd
@@ -238,6 +247,10 @@ def render(st):
     def cached_history(case):
         return history(case)
 
+    @st.cache_resource(show_spinner=False, max_entries=32)
+    def cached_linearity(case):
+        return linearity(case)
+
     try:
         path, _ = load_case(scenario, sensor, duration_s)
         times = parse_times(times_text, path.duration_s) if times_text.strip() else \
@@ -257,6 +270,12 @@ def render(st):
     cols = st.columns(len(HEADLINE))
     for col, (q, label) in zip(cols, HEADLINE):
         col.metric(f"{label} at {last.time_s:g} s", format_value(last[q]))
+    try:
+        lin = cached_linearity(case)
+    except CovanaError as exc:
+        st.error(str(exc))
+    else:
+        (st.caption if lin.passed else st.warning)(lin.summary())
 
     tab_budget, tab_hist, tab_trade, tab_modes, tab_resp = st.tabs(
         ["Budget", "Sigma history", "Sensor trade", "Eigen-periods", "Response"])

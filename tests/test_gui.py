@@ -57,6 +57,16 @@ def test_default_page_shows_the_library_budget():
     assert ranked.is_monotonic_decreasing and ranked.index[0] == "gyro.bias"
 
 
+def test_the_page_says_when_the_linear_model_is_doubtful():
+    """Table 1's DTG on the flight: the second-order tilt warning (covana.linearity);
+    the ballistic boost: a caption that the linear model is adequate."""
+    at = _page()
+    assert len(at.warning) == 1 and at.warning[0].value.startswith("linear model doubtful")
+    at.selectbox(key="scenario").set_value("ballistic").run()
+    _no_trouble(at)
+    assert not at.warning and any(c.value.startswith("linear model adequate") for c in at.caption)
+
+
 def test_sensor_times_and_baro_follow_the_sidebar():
     at = _page()
     at.selectbox(key="sensor").set_value("fog-910")

@@ -226,6 +226,31 @@ WRONG = {
 }
 
 
+@pytest.mark.parametrize("imu", ["fog-910", "dtg-t100"])
+def test_second_order_tilt_mean_predicts_the_monte_carlo_vertical_bias(imu):
+    """`covana.linearity` predicts the Monte Carlo's vertical bias from the covariance alone.
+
+    At full scale the sample means of pos_d and vel_d at 300 s are real (over 3 standard
+    errors from zero) and the predicted second-order tilt mean lies within 3 standard
+    errors of them (fog-910: MC 7.0 +- 1.4 m and 0.26 +- 0.05 m/s against 6.7 m and
+    0.26 m/s predicted); a factor of 2 in the prediction would fail.  The check flags
+    full scale and passes the reduced scale and the ballistic boost, as the consistency
+    tests above find."""
+    from covana.linearity import check_linearity
+
+    r, _ = case("flight", imu)
+    c = check_linearity(load_path("flight"), _sensor(imu, 1.0), times_s=FLIGHT_TIMES)
+    t = list(r.time_s).index(300.0)
+    for q in VERTICAL:
+        e = r.errors[q][t]
+        mean, se = e.mean(), e.std(ddof=1) / np.sqrt(e.size)
+        assert mean > 3 * se, (q, mean, se)
+        assert abs(mean - c.mean[q].iloc[t]) < 3 * se, (q, mean, se, c.mean[q].iloc[t])
+    assert not c.passed and c.flagged[0][0] in VERTICAL
+    assert check_linearity(load_path("flight"), _sensor(imu, REDUCED[imu]), times_s=FLIGHT_TIMES).passed
+    assert check_linearity(load_path("ballistic"), _sensor(imu, 1.0), times_s=BALLISTIC_TIMES).passed
+
+
 @pytest.mark.parametrize("wrong", list(WRONG))
 def test_a_wrong_covariance_is_found_inconsistent(wrong):
     """The Monte Carlo of the consistent case (fog-910 at 0.1x) against a covariance that is

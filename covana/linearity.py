@@ -1,0 +1,151 @@
+"""How far to trust the linear model: the mean error of the neglected second-order tilt term.
+
+The navigator resolves the measured specific force with its computed attitude,
+C_nb' = (I - [phi x]) C_nb to first order.  The linear model (eq. 21) keeps
+the first-order term f_n x phi of the velocity error; the next term of
+exp(-[phi x]) is 1/2 [phi x]^2 f_n = 1/2 (phi phi^T - |phi|^2 I) f_n.  Unlike
+the first-order terms it does not average to zero over the error population:
+
+    E[1/2 [phi x]^2 f_n] = 1/2 (P_phi - tr(P_phi) I) f_n
+
+with P_phi the attitude-error covariance the analysis predicts.  On a level
+vehicle (f_n = -g down) its vertical part is 1/2 g (P_NN + P_EE): the
+computed vehicle sinks whatever the sign of the tilt (the Monte Carlo finding
+of the full-scale Table 1 flight).  Propagated through the same linear model,
+this mean input gives the mean error m(t) the covariance cannot show; the
+check compares |m| with the predicted 1-sigma of each output quantity.  A
+mean of r sigma makes the RMS error sqrt(1 + r^2) sigma: the default
+threshold 0.3 is a 4.4 % understatement.
+
+Other second-order terms (attitude errors times body rates, scale factors
+times attitude, transport-rate products) are smaller for navigation-grade
+sensors and are not included; the tilt term dominates where Table 1's gyro
+biases are large.  The mean is the response to the mean input, to second
+order in the errors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from covana.discretize import van_loan
+from covana.earth import WGS84, Ellipsoid
+from covana.error_model import error_model, specific_force_n
+from covana.errors import CovanaValueError
+from covana.propagate import QUANTITIES, analyse, is_stationary, output_map
+
+#: |mean| / sigma above which a quantity is flagged (the RMS is then 4.4 % above sigma).
+DEFAULT_THRESHOLD = 0.3
+
+
+@dataclass(frozen=True)
+class LinearityCheck:
+    """Second-order mean errors against the linear model's sigmas at the output times.
+
+    Attributes
+    ----------
+    mean : pandas.DataFrame
+        ``time_s`` and the QUANTITIES: the mean error of the second-order tilt term.
+    sigma : pandas.DataFrame
+        The linear model's 1-sigma (``Analysis.sigma``).
+    ratio : pandas.DataFrame
+        |mean| / sigma.
+    threshold : float
+    """
+
+    mean: object
+    sigma: object
+    ratio: object
+    threshold: float
+
+    @property
+    def flagged(self):
+        """(quantity, time_s, ratio) where the ratio exceeds the threshold, largest first."""
+        out = []
+        for q in QUANTITIES:
+            r = self.ratio[q].to_numpy()
+            for t, v in zip(self.ratio.time_s, r):
+                if np.isfinite(v) and v > self.threshold:
+                    out.append((q, float(t), float(v)))
+        return sorted(out, key=lambda x: -x[2])
+
+    @property
+    def passed(self) -> bool:
+        return not self.flagged
+
+    def summary(self) -> str:
+        """One line: the worst quantity, or that none exceeds the threshold."""
+        if self.passed:
+            worst = np.nanmax(self.ratio[list(QUANTITIES)].to_numpy())
+            return (f"linear model adequate: second-order tilt means stay below {self.threshold:g} sigma "
+                    f"(largest {worst:.2g} sigma)")
+        q, t, r = self.flagged[0]
+        return (f"linear model doubtful: the second-order tilt term biases {q} by {r:.2g} sigma at {t:g} s "
+                f"({len(self.flagged)} quantity-times above {self.threshold:g} sigma); "
+                f"check with covana validate")
+
+
+def check_linearity(path, sensor, *, times_s, dt_s: float | None = None, baro="default",
+                    step_s: float | None = None, threshold: float = DEFAULT_THRESHOLD,
+                    earth: Ellipsoid = WGS84) -> LinearityCheck:
+    """The second-order tilt mean of the module docstring at ``times_s``.
+
+    Parameters
+    ----------
+    path, sensor, times_s, dt_s, baro, earth
+        As for :func:`covana.propagate.analyse` (the covariance that drives the
+        mean and the sigmas it is compared with).
+    step_s : float, optional
+        Step of the mean's propagation (the input is smooth): default 1 s for a
+        moving vehicle, 10 s at rest.
+    threshold : float
+        |mean| / sigma above which a quantity is flagged.
+
+    Returns
+    -------
+    LinearityCheck
+    """
+    import pandas as pd
+
+    if not (np.isfinite(threshold) and threshold > 0):
+        raise CovanaValueError(f"threshold: expected a positive ratio, found {threshold!r}")
+    T = float(path.duration_s)
+    if step_s is None:
+        step_s = 10.0 if is_stationary(path) else 1.0
+    if not (np.isfinite(step_s) and step_s > 0):
+        raise CovanaValueError(f"step_s: expected a positive step in s, found {step_s!r}")
+    times = np.unique(np.asarray(times_s, dtype=float).ravel())
+    grid = np.union1d(np.linspace(0.0, T, max(2, int(np.ceil(T / step_s)) + 1)), times)
+    if baro == "default":
+        from covana.strapdown import BaroLoop
+
+        baro = BaroLoop.at_path_start(path, 100.0, earth=earth)
+    a = analyse(path, sensor, times_s=grid, dt_s=dt_s, baro=baro, earth=earth)
+    if len(a.time_s) != len(grid):  # pragma: no cover - analyse keeps every requested time
+        raise CovanaValueError("times_s: output times closer than 1 us cannot be told apart")
+    P_phi = a.covariance()[:, 0:3, 0:3]
+    f_n = specific_force_n(a.reference, earth=earth)
+    b = 0.5 * (np.einsum("tij,tj->ti", P_phi, f_n) - np.trace(P_phi, axis1=1, axis2=2)[:, None] * f_n)
+    # propagate m-dot = F m + [0; b; 0] on the grid: F at each step's midpoint, b averaged
+    mid = path.evaluate(0.5 * (grid[:-1] + grid[1:]))
+    F = error_model(mid, earth=earth, baro=baro).F
+    n = F.shape[1]
+    dt = np.diff(grid)
+    d = van_loan(F, dt, B=np.broadcast_to(np.eye(n), F.shape))
+    u = np.zeros((len(dt), n))
+    u[:, 3:6] = 0.5 * (b[:-1] + b[1:])
+    m = np.zeros((len(grid), n))
+    for k in range(len(dt)):
+        m[k + 1] = d.Phi[k] @ m[k] + d.Gamma[k] @ u[k]
+    at = np.searchsorted(grid, times)
+    H = output_map(a.reference, n, earth=earth)[at]
+    mean = pd.DataFrame(np.einsum("tqn,tn->tq", H, m[at]), columns=list(QUANTITIES))
+    mean.insert(0, "time_s", grid[at])
+    sigma = a.sigma().iloc[at].reset_index(drop=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.abs(mean[list(QUANTITIES)].to_numpy()) / sigma[list(QUANTITIES)].to_numpy()
+    ratio = pd.DataFrame(np.where(sigma[list(QUANTITIES)].to_numpy() > 0, r, 0.0), columns=list(QUANTITIES))
+    ratio.insert(0, "time_s", grid[at])
+    return LinearityCheck(mean=mean, sigma=sigma, ratio=ratio, threshold=float(threshold))
