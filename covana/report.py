@@ -897,6 +897,31 @@ def nees_table(check: MonteCarloCheck):
     return base.reset_index(drop=True)
 
 
+def linearity_table(check: MonteCarloCheck):
+    """The vertical mean error: the second-order tilt term's prediction (`covana.linearity`,
+    from the covariance alone) against the Monte Carlo's sample mean and its standard error."""
+    import pandas as pd
+
+    from covana.linearity import check_linearity
+    from covana.sensors import load_sensor
+    from covana.trajectory import scenario
+
+    rows = []
+    for label, d in check.scales.items():
+        base = load_sensor(check.sensor_name)
+        sensor = base if d["factor"] == 1.0 else base.scaled(d["factor"])
+        lin = check_linearity(scenario("flight"), sensor, times_s=list(check.times_s))
+        res = d["result"]
+        for q in ("pos_d_m", "vel_d_mps"):
+            for i, t in enumerate(res.time_s):
+                e = res.errors[q][i]
+                rows.append({"scale": label, "quantity": q, "time_s": float(t),
+                             "predicted_mean": float(lin.mean[q].iloc[i]), "mc_mean": float(e.mean()),
+                             "mc_standard_error": float(e.std(ddof=1) / np.sqrt(e.size)),
+                             "sigma": float(lin.sigma[q].iloc[i])})
+    return pd.DataFrame(rows)
+
+
 def _mc_summary(check: MonteCarloCheck) -> str:
     """A plain-language verdict of the Monte Carlo check, from its numbers."""
     parts = []
@@ -1281,6 +1306,11 @@ def paper_document(*, quick: bool = False, progress: bool = True, seed: int = 0,
     doc.table("table-mc", "Sample sigma / predicted sigma, flight, FOG-910", monte_carlo_table(mc))
     doc.table("table-nees", "Average NEES (3 degrees of freedom)", nees_table(mc))
     doc.para(_mc_summary(mc))
+    doc.table("table-linearity", "Vertical mean error: the second-order tilt term predicted from the covariance "
+              "(covana linearity) against the Monte Carlo", linearity_table(mc),
+              note="The linear model's mean is zero; 1/2 (P_phi - tr P_phi I) f_n, propagated through it, "
+                   "predicts the bias the nonlinear navigator shows (m, m/s; the standard error is the "
+                   "sample's).")
     steps.done()
 
     doc.heading("How this report was made")

@@ -232,8 +232,8 @@ def test_second_order_tilt_mean_predicts_the_monte_carlo_vertical_bias(imu):
 
     At full scale the sample means of pos_d and vel_d at 300 s are real (over 3 standard
     errors from zero) and the predicted second-order tilt mean lies within 3 standard
-    errors of them (fog-910: MC 7.0 +- 1.4 m and 0.26 +- 0.05 m/s against 6.7 m and
-    0.26 m/s predicted); a factor of 2 in the prediction would fail.  The check flags
+    errors of them (fog-910, 6.7 m and 0.26 m/s predicted; campaigns of 100 runs gave
+    7.0 +- 1.4 m and 4.5 +- 1.4 m); a factor of 2 in the prediction would fail.  The check flags
     full scale and passes the reduced scale and the ballistic boost, as the consistency
     tests above find."""
     from covana.linearity import check_linearity

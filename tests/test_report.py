@@ -18,7 +18,7 @@ FIGURES = (
 TABLES = (
     "table-corrections", "table-sensors", "table-periods", "table-budget-stationary",
     "table-budget-flight-dtg-t100", "table-budget-flight-fog-910", "table-budget-ballistic", "table-mc",
-    "table-nees", "table-runtime",
+    "table-nees", "table-linearity", "table-runtime",
 )
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
