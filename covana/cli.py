@@ -256,14 +256,14 @@ def cmd_propagate(args) -> int:
 
 
 def cmd_linearity(args) -> int:
+    import pandas as pd
+
     from covana.linearity import check_linearity
     from covana.propagate import QUANTITIES
 
     path, sensor = _load_case(args, args.times)
     c = check_linearity(path, sensor, times_s=args.times, dt_s=args.dt_s, baro=_baro(args, path),
                         threshold=args.threshold)
-    import pandas as pd
-
     long = pd.DataFrame([{"quantity": q, "time_s": float(t), "sigma": float(c.sigma[q].iloc[i]),
                           "second_order_mean": float(c.mean[q].iloc[i]), "ratio": float(c.ratio[q].iloc[i]),
                           "flagged": bool(c.ratio[q].iloc[i] > c.threshold)}

@@ -176,12 +176,15 @@ def _choose_file(st, label, key, suffixes):
     up = st.sidebar.file_uploader(f"or upload a {label} file", type=[s.lstrip(".") for s in suffixes],
                                   key=f"{key}_upload")
     if up is not None:
+        import hashlib
         import tempfile
 
+        data = up.getvalue()
         folder = Path(tempfile.gettempdir()) / "covana-gui"
         folder.mkdir(exist_ok=True)
-        target = folder / os.path.basename(up.name)
-        target.write_bytes(up.getvalue())
+        # named by content: two uploads of one name never overwrite each other
+        target = folder / f"{hashlib.sha256(data).hexdigest()[:16]}-{os.path.basename(up.name)}"
+        target.write_bytes(data)
         return str(target)
     return typed.strip()
 

@@ -123,8 +123,7 @@ def check_linearity(path, sensor, *, times_s, dt_s: float | None = None, baro="d
 
         baro = BaroLoop.at_path_start(path, 100.0, earth=earth)
     a = analyse(path, sensor, times_s=grid, dt_s=dt_s, baro=baro, earth=earth)
-    if len(a.time_s) != len(grid):  # pragma: no cover - analyse keeps every requested time
-        raise CovanaValueError("times_s: output times closer than 1 us cannot be told apart")
+    grid = a.time_s  # (times closer than 1 us are merged)
     P_phi = a.covariance()[:, 0:3, 0:3]
     f_n = specific_force_n(a.reference, earth=earth)
     b = 0.5 * (np.einsum("tij,tj->ti", P_phi, f_n) - np.trace(P_phi, axis1=1, axis2=2)[:, None] * f_n)
@@ -139,7 +138,7 @@ def check_linearity(path, sensor, *, times_s, dt_s: float | None = None, baro="d
     m = np.zeros((len(grid), n))
     for k in range(len(dt)):
         m[k + 1] = d.Phi[k] @ m[k] + d.Gamma[k] @ u[k]
-    at = np.searchsorted(grid, times)
+    at = np.minimum(np.searchsorted(grid, times - 1e-7), len(grid) - 1)
     H = output_map(a.reference, n, earth=earth)[at]
     mean = pd.DataFrame(np.einsum("tqn,tn->tq", H, m[at]), columns=list(QUANTITIES))
     mean.insert(0, "time_s", grid[at])

@@ -287,3 +287,14 @@ def test_empty_stack():
     d = van_loan(np.zeros((0, 3, 3)), np.zeros(0), B=np.zeros((0, 3, 2)), Qc=np.eye(3))
     assert d.Phi.shape == (0, 3, 3) and d.Gamma.shape == (0, 3, 2) and d.Qd.shape == (0, 3, 3)
     assert d.n_expm == 0
+
+
+def test_threads_change_nothing_but_are_checked():
+    rng = np.random.default_rng(3)
+    F = 0.3 * rng.standard_normal((2000, 6, 6))
+    Qc = np.eye(6)
+    one, two = van_loan(F, 0.5, Qc=Qc, threads=1), van_loan(F, 0.5, Qc=Qc, threads=2)
+    assert np.array_equal(one.Phi, two.Phi) and np.array_equal(one.Qd, two.Qd)
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(CovanaValueError, match="threads"):
+            van_loan(F, 0.5, threads=bad)
