@@ -48,6 +48,19 @@ class Case:
     dt_s: float | None
     baro_tau_s: float | None  # None: free inertial vertical channel
     duration_s: float | None = None  # a stationary scenario's duration
+    files: tuple = ()  # (size, mtime) of the input files: an edited file is analysed afresh
+
+
+def file_stamps(*refs) -> tuple:
+    """(size, mtime_ns) of each reference that is a file (None for built-in names)."""
+    out = []
+    for ref in refs:
+        if os.path.isfile(ref):
+            st = os.stat(ref)
+            out.append((st.st_size, st.st_mtime_ns))
+        else:
+            out.append(None)
+    return tuple(out)
 
 
 def parse_times(text: str, duration_s: float) -> tuple:
@@ -128,7 +141,8 @@ def trade_table(case: Case, sensors, quantities, *, run=run_analysis):
 
     rows = []
     for name in sensors:
-        a = run(Case(case.scenario, name, case.times_s, case.dt_s, case.baro_tau_s, case.duration_s))
+        a = run(Case(case.scenario, name, case.times_s, case.dt_s, case.baro_tau_s, case.duration_s,
+                     file_stamps(case.scenario, name)))
         rows.append(pd.Series(a.sigma().iloc[-1][list(quantities)], name=name))
     df = pd.DataFrame(rows)
     df.index.name = f"sensor (1-sigma at {case.times_s[-1]:g} s)"
@@ -258,7 +272,7 @@ def render(st):
         path, _ = load_case(scenario, sensor, duration_s)
         times = parse_times(times_text, path.duration_s) if times_text.strip() else \
             parse_times(default_times(path.duration_s), path.duration_s)
-        case = Case(scenario, sensor, times, dt_s, tau, duration_s)
+        case = Case(scenario, sensor, times, dt_s, tau, duration_s, file_stamps(scenario, sensor))
         with st.spinner("propagating..."):
             a = cached_analysis(case)
     except CovanaError as exc:

@@ -97,6 +97,22 @@ def test_sensor_file_and_stationary_duration():
     assert set(modes["mode"]) >= {"schuler", "foucault", "earth"} and modes["pass"].all()
 
 
+def test_an_edited_sensor_file_is_analysed_afresh(tmp_path):
+    """The page caches analyses by input, and a file's size and time are part of it."""
+    imu = tmp_path / "imu.toml"
+    imu.write_text('name = "x"\n[gyro]\nbias = "0.1 deg/h"\n')
+    at = _page()
+    at.selectbox(key="sensor").set_value(FILE_CHOICE).run()
+    at.text_input(key="sensor_path").input(str(imu)).run()
+    _no_trouble(at)
+    before = _metric(at, "horizontal DRMS")
+    time.sleep(0.01)
+    imu.write_text('name = "x"\n[gyro]\nbias = "1 deg/h"\n')
+    at.run()
+    _no_trouble(at)
+    assert _metric(at, "horizontal DRMS") == pytest.approx(10 * before, rel=0.05)
+
+
 def test_trade_tab_compares_sensors():
     at = _page()
     at.multiselect(key="trade_sensors").select("fog-910").run()
