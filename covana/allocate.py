@@ -67,6 +67,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from covana.errors import CovanaValueError
+from covana.sensors import NOISE_TERMS as _NOISE_TERMS
 from covana.study import (
     FORMATS, KAPPA, format_table, load_study, resolve_term, sensor_noise, time_indices, variance_rows,
     with_isotropic, with_scaled,
@@ -79,7 +80,6 @@ class InfeasibleAllocation(CovanaValueError):
 #: A requirement is active when its bound is within this of its limit (relative).
 ACTIVE_RTOL = 1e-3
 _SAFETY = 1e-9
-_NOISE_TERMS = ("gyro.random_drift", "accel.random_bias", "baro.noise")
 
 
 @dataclass

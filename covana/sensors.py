@@ -134,6 +134,9 @@ NOISE_UNITS = {
     },
 }
 
+#: The noise terms (one stochastic model each), by dotted name.
+NOISE_TERMS = tuple(NOISE_UNITS)
+
 # kind of every term, by section: vec3, mat3, misalign, scalar, noise
 _TERMS = {
     "gyro": {
@@ -1020,7 +1023,7 @@ def _scan_catalogue() -> dict:
 CATALOGUE: dict[str, str] = _scan_catalogue()
 
 __all__ = [
-    "CATALOGUE", "DEFAULT_NOISE_MODEL", "DEFAULT_TAU_S", "NOISE_MODELS", "NOISE_UNITS", "TERM_UNITS",
+    "CATALOGUE", "DEFAULT_NOISE_MODEL", "DEFAULT_TAU_S", "NOISE_MODELS", "NOISE_TERMS", "NOISE_UNITS", "TERM_UNITS",
     "AccelModel", "BaroModel", "GyroModel", "InitialErrors", "NoiseModel", "SensorModel",
     "load_sensor", "sensor_from_dict",
 ]

@@ -165,6 +165,7 @@ from covana.budget import BUDGET_QUANTITIES
 from covana.errors import CovanaError, CovanaTypeError, CovanaValueError, choice_error
 from covana.propagate import QUANTITIES
 from covana.sensors import CATALOGUE, NOISE_UNITS, TERM_UNITS, SensorModel, load_sensor, sensor_from_dict
+from covana.sensors import NOISE_TERMS as _NOISE_TERMS
 from covana.sources import DISPLAY_UNITS
 from covana.units import parse_quantity, si_factor
 
@@ -203,7 +204,6 @@ def quantity_unit(quantity: str) -> str:
 
 #: Sensor terms that may be swept or allocated.
 TERMS = tuple(k for k in TERM_UNITS if not k.endswith(".tau")) + ("initial.attitude",)
-_NOISE_TERMS = ("gyro.random_drift", "accel.random_bias", "baro.noise")
 _MISALIGN = ("gyro.misalignment", "accel.misalignment")
 _DIAG_ONLY = ("gyro.scale_factor", "accel.scale_factor")
 _FULL_MATRIX = ("gyro.mass_unbalance", "gyro.anisoelastic", "accel.vibro_pendulous")

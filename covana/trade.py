@@ -49,12 +49,11 @@ import sys
 import numpy as np
 
 from covana.errors import CovanaValueError, choice_error
+from covana.sensors import NOISE_TERMS as _NOISE_TERMS
 from covana.study import (
     FORMATS, PATTERNS, label, load_study, normalise_measure, quantity_unit, resolve_term, sensor_noise,
     statistic_value, time_index, top_sources, with_isotropic, with_scaled,
 )
-
-_NOISE_TERMS = ("gyro.random_drift", "accel.random_bias", "baro.noise")
 
 
 # --------------------------------------------------------------------------
