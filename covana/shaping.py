@@ -31,9 +31,10 @@ and, for white noise, exp(F s) G_j = sum_k (s/h)^k w_k with w_0 = G_j,
 w_k = X w_(k-1) / k, and Qd = h sum_(k,l) w_k q w_l^T / (k + l + 1).
 
 The series are summed until a term is below `_TOL` of the largest term of
-the step while ||X||_F / (k + 2) <= 1/2, which bounds the rest of the series
-by that term (||u_(k+1)|| <= ||X|| ||u_k|| / (k + 2)); the double sums keep the
-pairs (k, l) with ||u_k|| ||u_l|| above `_TOL` of the largest term squared.  The INS error dynamics are nearly nilpotent, so
+the step while ||X||_F / (k + 2) <= 1/2 (k + 1 for white noise), which bounds
+the rest of the series by that term (||u_(k+1)|| <= ||X|| ||u_k|| / (k + 2));
+the double sums keep the pairs (k, l) with ||u_k|| ||u_l|| above `_TOL` of
+the largest term squared.  The INS error dynamics are nearly nilpotent, so
 the terms fall off fast even for ||F h|| of a few (7 to 8 terms on the
 flight at 0.1 s steps).  Steps with ||F h||_F above `_FAST_NORM`, beta h
 above 1, a largest term more than `_GROWTH` times the first (round-off in
@@ -158,9 +159,9 @@ def _series(F, h, G, q, beta, shaped, Gamma, Qxx, Qxe, bad):  # pragma: no cover
             if nt > big:
                 big = nt
             kt = t + 1
-            # the tail: ||u_(j+1)|| <= (||X|| ||u_j|| + |coef_(j+1)| ||u_0||) / (j + 2), so once
-            # ||X|| / (t + 2) <= 1/2 the terms after u_t sum to at most ||u_t|| (+ coef terms)
-            if nt <= _TOL * big and xn * inv[t + 2] <= 0.5 and abs(coef) * c <= _TOL:
+            # the tail: ||u_(j+1)|| <= (||X|| ||u_j|| + |coef_(j+1)| ||u_0||) / (j + 1 + off), so
+            # once ||X|| / (t + 1 + off) <= 1/2 the terms after u_t sum to at most ||u_t||
+            if nt <= _TOL * big and xn * inv[t + 1 + off] <= 0.5 and abs(coef) * c <= _TOL:
                 done = True
                 break
         if not done or big > _GROWTH * n0:
