@@ -21,7 +21,9 @@ axis.  The errors (computed minus true) are returned in the quantities of
 Reproducibility: the runs are cut into chunks of fixed size; chunk c draws
 from ``numpy.random.default_rng(SeedSequence(seed).spawn(n_chunks)[c])``, so
 the same seed gives the same numbers whether the chunks run serially, in local
-processes or on a Dask cluster.
+processes or on a Dask cluster.  A worker call navigates several chunks as one
+batch (up to `BATCH_RUNS` runs), which only amortises the navigator's per-step
+overhead: each chunk's numbers are bit for bit those it has alone.
 """
 
 from __future__ import annotations
@@ -200,6 +202,74 @@ def _process(rng, src, K: int, N: int, dt: float, *, initial: bool):
 
 
 # -- one chunk -------------------------------------------------------------------------
+def _sample_chunk(campaign: Campaign, seed_seq, n_runs: int):
+    """One chunk's draws: parameter values, corrupted increments and baro heights.
+
+    Everything random of a chunk comes from its own generator, in a fixed order,
+    so a chunk's realisations do not depend on what it is navigated with."""
+    from covana.corrupt import baro_altitude, corrupt_increments
+
+    rng = np.random.default_rng(seed_seq)
+    st = _setup(campaign)
+    src = st.sources
+    values = rng.standard_normal((n_runs, src.n_params)) * src.sigma[None, :]
+    dtheta, dv = corrupt_increments(st.imu, src, values)
+    K = dtheta.shape[0]
+    dt = st.imu.dt_s
+    h_baro = baro_altitude(st.h_m, src, values)  # (K + 1, n_runs)
+    for noise in src.noise:
+        b, I = _process(rng, noise, K, n_runs, dt, initial=True)
+        ch = list(noise.channels)
+        for c_i, c in enumerate(ch):
+            if c < 3:
+                dtheta[:, :, c] += I[:, :, c_i]
+            elif c < 6:
+                dv[:, :, c - 3] += I[:, :, c_i]
+            else:
+                h_baro = h_baro + b[:, :, c_i]
+    return values, dtheta, dv, h_baro
+
+
+def run_chunks(campaign: Campaign, seed_seqs, sizes, *, history: dict | None = None) -> list:
+    """Simulate several chunks, navigated together (one batch of sum(sizes) runs).
+
+    Each chunk draws from its own ``seed_seqs[i]`` exactly as :func:`run_chunk`
+    would, so the numbers do not depend on how chunks are grouped; navigating
+    them in one batch only amortises the navigator's per-step overhead (about
+    230 ms a run at 25 runs a batch, 100 ms at 100, on the 600 s flight at 50 Hz).
+
+    Returns
+    -------
+    list of dict
+        Per chunk, as :func:`run_chunk`.
+    """
+    from covana.corrupt import initial_state, navigation_errors
+    from covana.strapdown import navigate
+
+    st = _setup(campaign)
+    draws = [_sample_chunk(campaign, s, n) for s, n in zip(seed_seqs, sizes)]
+    values = np.concatenate([d[0] for d in draws])
+    dtheta = np.concatenate([d[1] for d in draws], axis=1)
+    dv = np.concatenate([d[2] for d in draws], axis=1)
+    h_baro = np.concatenate([d[3] for d in draws], axis=1)
+    del draws
+    ref0 = st.path.evaluate(np.array([0.0]))
+    init = initial_state(ref0, st.sources, values)
+    nav = navigate(init, dtheta, dv, st.imu.dt_s, baro=st.baro, h_baro_m=h_baro if st.baro is not None else None,
+                   output_stride=st.stride)
+    errs = navigation_errors(nav, st.ref)
+    if history is not None:
+        history["nav"], history["ref"] = nav, st.ref
+    edges = np.concatenate([[0], np.cumsum(sizes)])
+    out = []
+    for i in range(len(sizes)):
+        r = {"time_s": np.asarray(campaign.times_s)}
+        for q in QUANTITIES:
+            r[q] = np.asarray(errs[q])[st.out_idx][:, edges[i]:edges[i + 1]]
+        out.append(r)
+    return out
+
+
 def run_chunk(campaign: Campaign, seed_seq, n_runs: int, *, history: dict | None = None) -> dict:
     """Simulate ``n_runs`` realisations with the generator of ``seed_seq``.
 
@@ -212,38 +282,7 @@ def run_chunk(campaign: Campaign, seed_seq, n_runs: int, *, history: dict | None
         ``time_s`` (T,) and, per quantity of QUANTITIES, an array (T, n_runs)
         of computed-minus-true errors at the campaign's output times.
     """
-    from covana.corrupt import baro_altitude, corrupt_increments, initial_state, navigation_errors
-    from covana.strapdown import navigate
-
-    rng = np.random.default_rng(seed_seq)
-    st = _setup(campaign)
-    src = st.sources
-    values = rng.standard_normal((n_runs, src.n_params)) * src.sigma[None, :]
-    dtheta, dv = corrupt_increments(st.imu, src, values)
-    K = dtheta.shape[0]
-    dt = st.imu.dt_s
-    h_baro = baro_altitude(st.h_m, src, values)
-    for noise in src.noise:
-        b, I = _process(rng, noise, K, n_runs, dt, initial=True)
-        ch = list(noise.channels)
-        for c_i, c in enumerate(ch):
-            if c < 3:
-                dtheta[:, :, c] += I[:, :, c_i]
-            elif c < 6:
-                dv[:, :, c - 3] += I[:, :, c_i]
-            else:
-                h_baro = h_baro + b[:, :, c_i]
-    ref0 = st.path.evaluate(np.array([0.0]))
-    init = initial_state(ref0, src, values)
-    nav = navigate(init, dtheta, dv, dt, baro=st.baro, h_baro_m=h_baro if st.baro is not None else None,
-                   output_stride=st.stride)
-    errs = navigation_errors(nav, st.ref)
-    if history is not None:
-        history["nav"], history["ref"] = nav, st.ref
-    out = {"time_s": np.asarray(campaign.times_s)}
-    for q in QUANTITIES:
-        out[q] = np.asarray(errs[q])[st.out_idx]
-    return out
+    return run_chunks(campaign, [seed_seq], [n_runs], history=history)[0]
 
 
 # -- campaigns ---------------------------------------------------------------------------
@@ -278,6 +317,17 @@ class MonteCarloResult:
         for q, e in self.errors.items():
             df[q] = e.reshape(-1)
         return df
+
+
+#: Runs navigated together in one worker call at most (several chunks; see `run_chunks`).
+BATCH_RUNS = 100
+
+
+def _groups(n_chunks: int, n_workers: int):
+    """Consecutive chunks in groups of at most BATCH_RUNS runs, and at least one group
+    per worker while there are chunks enough."""
+    per = max(1, min(BATCH_RUNS // CHUNK_RUNS, -(-n_chunks // max(1, n_workers))))
+    return [list(range(i, min(n_chunks, i + per))) for i in range(0, n_chunks, per)]
 
 
 def _chunks(n_runs: int):
@@ -323,24 +373,31 @@ def run_campaign(campaign: Campaign, n_runs: int, *, seed: int = 0, workers: int
 
         bar = tqdm(total=int(n_runs), desc="monte carlo", unit="run")
     results = [None] * len(sizes)
+
+    def args(group):
+        return campaign, [seeds[i] for i in group], [sizes[i] for i in group]
+
+    def store(group, out):
+        for i, r in zip(group, out):
+            results[i] = r
+        if bar is not None:
+            bar.update(sum(sizes[i] for i in group))
+
     if scheduler is not None:
-        results = _run_dask(campaign, seeds, sizes, scheduler, bar)
+        _run_dask(args, store, len(sizes), scheduler)
     else:
         nw = min(len(sizes), workers or os.cpu_count() or 1)
+        groups = _groups(len(sizes), nw)
         if nw <= 1:
-            for i, (s, n) in enumerate(zip(seeds, sizes)):
-                results[i] = run_chunk(campaign, s, n)
-                if bar is not None:
-                    bar.update(n)
+            for g in groups:
+                store(g, run_chunks(*args(g)))
         else:
             from concurrent.futures import ProcessPoolExecutor, as_completed
 
-            with ProcessPoolExecutor(max_workers=nw) as ex:
-                futs = {ex.submit(run_chunk, campaign, s, n): i for i, (s, n) in enumerate(zip(seeds, sizes))}
+            with ProcessPoolExecutor(max_workers=min(nw, len(groups))) as ex:
+                futs = {ex.submit(run_chunks, *args(g)): g for g in groups}
                 for f in as_completed(futs):
-                    results[futs[f]] = f.result()
-                    if bar is not None:
-                        bar.update(sizes[futs[f]])
+                    store(futs[f], f.result())
     if bar is not None:
         bar.close()
     errors = {q: np.concatenate([r[q] for r in results], axis=1) for q in QUANTITIES}
@@ -348,7 +405,7 @@ def run_campaign(campaign: Campaign, n_runs: int, *, seed: int = 0, workers: int
                             info={"chunks": len(sizes), "chunk_runs": CHUNK_RUNS})
 
 
-def _run_dask(campaign, seeds, sizes, scheduler, bar):
+def _run_dask(args, store, n_chunks, scheduler):
     try:
         from distributed import Client, as_completed
     except ImportError:  # pragma: no cover - dask is a declared dependency
@@ -356,14 +413,12 @@ def _run_dask(campaign, seeds, sizes, scheduler, bar):
     own = not isinstance(scheduler, Client)
     client = Client(scheduler) if own else scheduler
     try:
-        futs = [client.submit(run_chunk, campaign, s, n, pure=False) for s, n in zip(seeds, sizes)]
-        index = {f.key: i for i, f in enumerate(futs)}
-        results = [None] * len(futs)
+        threads = sum(client.nthreads().values()) or 1
+        groups = _groups(n_chunks, threads)
+        futs = [client.submit(run_chunks, *args(g), pure=False) for g in groups]
+        index = {f.key: g for f, g in zip(futs, groups)}
         for f in as_completed(futs):
-            results[index[f.key]] = f.result()
-            if bar is not None:
-                bar.update(sizes[index[f.key]])
-        return results
+            store(index[f.key], f.result())
     finally:
         if own:
             client.close()

@@ -48,7 +48,9 @@ from scipy import stats
 
 from covana.cli import main
 from covana.errors import CovanaValueError
-from covana.montecarlo import DEFAULT_CONFIDENCE, Campaign, _process, compare, nees, run_campaign
+from covana.montecarlo import (
+    DEFAULT_CONFIDENCE, Campaign, _process, compare, nees, run_campaign, run_chunk, run_chunks,
+)
 from covana.propagate import QUANTITIES, analyse
 from covana.sensors import load_sensor, sensor_from_dict
 from covana.sources import NoiseSource
@@ -319,6 +321,12 @@ def test_same_seed_same_numbers_serial_processes_and_dask():
         np.testing.assert_array_equal(fewer.errors[q][:, :25], serial.errors[q][:, :25])
     long = serial.to_pandas()
     assert len(long) == 2 * n and set(QUANTITIES) <= set(long.columns)
+    # navigating chunks together (one batch) changes no chunk's numbers, bit for bit
+    seeds = np.random.SeedSequence(11).spawn(3)
+    together = run_chunks(c, seeds, [25, 25, 10])
+    for s_, n_, t in zip(seeds, [25, 25, 10], together):
+        alone = run_chunk(c, s_, n_)
+        assert all(np.array_equal(alone[q], t[q], equal_nan=True) for q in QUANTITIES)
 
 
 # -- noise sampling ----------------------------------------------------------------------------
