@@ -45,8 +45,8 @@ from covana.error_model import BARO_STATE, INS_STATES, F_matrix, G_matrix, speci
 from covana.errors import CovanaValueError
 from covana.imu import inverse_mechanization
 from covana.frames import euler_defined
-from covana.recursion import affine_recursion, shaped_covariance_recursion, white_covariance_recursion
-from covana.shaping import shaped_noise_terms, white_noise_qd
+from covana.recursion import affine_recursion, shaped_covariance_recursion
+from covana.shaping import shaped_noise_terms, white_noise_terms
 from covana.sources import SourceSet, euler_error_matrix
 
 ARCSEC = np.pi / 180 / 3600
@@ -342,31 +342,25 @@ def _submit_recursions(streams, Phi, Psi, GB, gb_rows, F, Gm, dt, noise, S, Pj, 
     streams.submit(0, lambda _: affine_recursion(Phi, Psi, GB, gb_rows, S, record, S_out))
     for j, src in enumerate(noise):
         G = Gm[:, :, list(src.channels)]
-        r = len(src.channels)
-        if src.model == "white":
+        if src.model == "white":  # no filter states: the same recursion with r = 0
             def prepare(G=G, src=src):
-                return white_noise_qd(F, dt, G, src.q)
-
-            def recursion(Qd, j=j):
-                Pxx = Pj[j, :n, :n].copy()  # contiguous, writable
-                white_covariance_recursion(Phi, Qd, Pxx, record, P_out[:, j])
-                Pj[j, :n, :n] = Pxx
+                return white_noise_terms(F, dt, G, src.q)
         else:
             beta = 1.0 / src.tau_s if src.model == "gauss-markov" else 0.0
 
             def prepare(G=G, src=src, beta=beta):
                 return shaped_noise_terms(F, dt, G, src.q, beta)
 
-            def recursion(t, j=j, r=r):
-                Pxx = Pj[j, :n, :n].copy()  # contiguous, writable
-                Pxe = Pj[j, :n, n:n + r].copy()
-                Pee = np.diagonal(Pj[j, n:n + r, n:n + r]).copy()
-                shaped_covariance_recursion(Phi, t.Gamma, t.alpha, t.Qxx, t.Qxe, t.Qee, Pxx, Pxe, Pee,
-                                            record, P_out[:, j])
-                Pj[j, :n, :n] = Pxx
-                Pj[j, :n, n:n + r] = Pxe
-                Pj[j, n:n + r, :n] = Pxe.T
-                Pj[j, n + np.arange(r), n + np.arange(r)] = Pee
+        def recursion(t, j=j, r=src.n_states):
+            Pxx = Pj[j, :n, :n].copy()  # contiguous, writable
+            Pxe = Pj[j, :n, n:n + r].copy()
+            Pee = np.diagonal(Pj[j, n:n + r, n:n + r]).copy()
+            shaped_covariance_recursion(Phi, t.Gamma, t.alpha, t.Qxx, t.Qxe, t.Qee, Pxx, Pxe, Pee,
+                                        record, P_out[:, j])
+            Pj[j, :n, :n] = Pxx
+            Pj[j, :n, n:n + r] = Pxe
+            Pj[j, n:n + r, :n] = Pxe.T
+            Pj[j, n + np.arange(r), n + np.arange(r)] = Pee
         streams.submit(1 + j, recursion, prepare)
 
 

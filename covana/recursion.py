@@ -10,11 +10,7 @@ independent recursions run in parallel threads).
 
       S_{k+1} = Phi_k S_k + Psi_k <G b>_k
 
-* the covariance of a white-noise source::
-
-      P_{k+1} = Phi_k P_k Phi_k^T + Qd_k
-
-* the covariance of a source shaped by first-order filters, with the
+* the covariance of a noise source shaped by first-order filters, with the
   augmented covariance [[Pxx, Pxe], [Pxe^T, diag(Pee)]] propagated block by
   block through exp(A h) = [[Phi, Gamma], [0, alpha I]] and the Van Loan noise
   [[Qxx, Qxe], [Qxe^T, diag(Qee)]] (`covana.shaping`)::
@@ -25,7 +21,8 @@ independent recursions run in parallel threads).
       Pee' = alpha^2 Pee + Qee
 
   which is Phi_a P Phi_a^T + Qd_a written out for these blocks (the zero and
-  diagonal blocks of Phi_a cost nothing).
+  diagonal blocks of Phi_a cost nothing).  A white-noise source is the case
+  r = 0 (no filter states): P_{k+1} = Phi_k P_k Phi_k^T + Qd_k.
 
 Covariances are formed on the upper triangle and mirrored, so they stay
 exactly symmetric.  ``record[k]`` is the output slot of the state after step
@@ -85,24 +82,6 @@ def _congruence(Phi, P, T, out):  # pragma: no cover - compiled
             for m in range(n):
                 s += T[i, m] * Phi[l, m]
             out[i, l] = s
-
-
-@numba.njit(cache=True, nogil=True)
-def white_covariance_recursion(Phi, Qd, Pxx, record, out):  # pragma: no cover - compiled
-    """P_{k+1} = Phi_k P_k Phi_k^T + Qd_k; Pxx (n, n) is updated in place."""
-    K, n, _ = Phi.shape
-    T = np.empty((n, n))
-    N = np.empty((n, n))
-    for k in range(K):
-        _congruence(Phi[k], Pxx, T, N)
-        for i in range(n):
-            for l in range(i, n):
-                v = N[i, l] + Qd[k, i, l]
-                Pxx[i, l] = v
-                Pxx[l, i] = v
-        s = record[k]
-        if s >= 0:
-            out[s] = Pxx
 
 
 @numba.njit(cache=True, nogil=True)

@@ -258,6 +258,16 @@ def white_noise_qd(F, dt_s, G, q):
     return Qd
 
 
+def white_noise_terms(F, dt_s, G, q) -> ShapedTerms:
+    """:func:`white_noise_qd` as the terms of a source with no filter states (r = 0), so
+    that one block recursion (`covana.recursion.shaped_covariance_recursion`) serves every
+    noise model."""
+    Qd = white_noise_qd(F, dt_s, G, q)
+    K, n, _ = Qd.shape
+    return ShapedTerms(alpha=np.ones(K), Gamma=np.empty((K, n, 0)), Qxx=Qd, Qxe=np.empty((K, n, 0)),
+                       Qee=np.empty((K, 0)))
+
+
 def shaped_noise_terms(F, dt_s, G, q, beta: float) -> ShapedTerms:
     """Exact discrete terms of input channels shaped by first-order filters.
 

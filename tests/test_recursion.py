@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from covana.recursion import affine_recursion, shaped_covariance_recursion, white_covariance_recursion
+from covana.recursion import affine_recursion, shaped_covariance_recursion
 
 K, N, R, P = 300, 10, 3, 7
 
@@ -60,7 +60,9 @@ def test_white_covariance_recursion(steps):
     _, Phi, _, Qd, record, at = steps
     Pxx = np.eye(N)
     out = np.zeros((at.size, N, N))
-    white_covariance_recursion(Phi, Qd, Pxx, record, out)
+    # white noise: the block recursion with no filter states (r = 0)
+    shaped_covariance_recursion(Phi, np.empty((K, N, 0)), np.ones(K), Qd, np.empty((K, N, 0)), np.empty((K, 0)),
+                                Pxx, np.empty((N, 0)), np.empty(0), record, out)
     ref, Pr = [], np.eye(N)
     for k in range(K):
         Pr = Phi[k] @ Pr @ Phi[k].T + Qd[k]
