@@ -35,6 +35,7 @@ from covana.earth import WGS84, Ellipsoid
 from covana.error_model import error_model, specific_force_n
 from covana.errors import CovanaValueError
 from covana.propagate import QUANTITIES, analyse, is_stationary, output_map
+from covana.recursion import affine_recursion
 
 #: |mean| / sigma above which a quantity is flagged (the RMS is then 4.4 % above sigma).
 DEFAULT_THRESHOLD = 0.3
@@ -133,14 +134,16 @@ def check_linearity(path, sensor, *, times_s, dt_s: float | None = None, baro="d
     n = F.shape[1]
     dt = np.diff(grid)
     d = van_loan(F, dt, B=np.broadcast_to(np.eye(n), F.shape))
-    u = np.zeros((len(dt), n))
-    u[:, 3:6] = 0.5 * (b[:-1] + b[1:])
-    m = np.zeros((len(grid), n))
-    for k in range(len(dt)):
-        m[k + 1] = d.Phi[k] @ m[k] + d.Gamma[k] @ u[k]
+    u = np.zeros((len(dt), n, 1))
+    u[:, 3:6, 0] = 0.5 * (b[:-1] + b[1:])
     at = np.minimum(np.searchsorted(grid, times - 1e-7), len(grid) - 1)
+    # m_{k+1} = Phi_k m_k + Psi_k u_k: the sensitivity recursion with one column
+    record = np.full(len(dt), -1)
+    record[at[at > 0] - 1] = np.flatnonzero(at > 0)
+    m = np.zeros((len(at), n, 1))  # m(0) = 0 stays for an output at t = 0
+    affine_recursion(d.Phi, d.Gamma, u, np.arange(3, 6), np.zeros((n, 1)), record, m)
     H = output_map(a.reference, n, earth=earth)[at]
-    mean = pd.DataFrame(np.einsum("tqn,tn->tq", H, m[at]), columns=list(QUANTITIES))
+    mean = pd.DataFrame(np.einsum("tqn,tn->tq", H, m[:, :, 0]), columns=list(QUANTITIES))
     mean.insert(0, "time_s", grid[at])
     sigma = a.sigma().iloc[at].reset_index(drop=True)
     with np.errstate(divide="ignore", invalid="ignore"):
