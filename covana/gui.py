@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -93,7 +94,16 @@ def default_times(duration_s: float) -> str:
 
 
 def load_case(scenario: str, sensor: str, duration_s: float | None = None):
-    """The path and sensor model of a built-in name or a file path each."""
+    """The path and sensor model of a built-in name or a file path each.
+
+    Loaded once per input set (a file's size and time included): the page asks for
+    the same case on every rerun and from every tab, and building a path integrates
+    its segments."""
+    return _load_case(scenario, sensor, duration_s, file_stamps(scenario, sensor))
+
+
+@lru_cache(maxsize=16)
+def _load_case(scenario, sensor, duration_s, stamps):
     from covana import trajectory as tr
     from covana.propagate import is_stationary
     from covana.sensors import load_sensor
@@ -101,7 +111,7 @@ def load_case(scenario: str, sensor: str, duration_s: float | None = None):
     path = tr.load_path(scenario)
     if duration_s is not None and is_stationary(path):
         if not (np.isfinite(duration_s) and duration_s > 0):
-            raise CovanaValueError(f"duration: expected a positive time, found {duration_s:g} h")
+            raise CovanaValueError(f"duration: expected a positive time, found {duration_s:g} s")
         path = path.with_duration(float(duration_s))
     return path, load_sensor(sensor)
 
