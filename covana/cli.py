@@ -96,15 +96,32 @@ def cmd_trajectory(args) -> int:
     return 0
 
 
+def parse_times(text: str, duration_s: float | None = None, *, name: str = "--times") -> tuple:
+    """Output times from "100,300,600" (s), sorted and unique; within 0..duration_s when
+    that is given.  Bad input raises CovanaValueError naming ``name``."""
+    try:
+        vals = sorted({float(x) for x in text.replace(" ", "").split(",") if x})
+    except ValueError:
+        raise CovanaValueError(f"{name}: expected comma-separated seconds such as 100,300,600, "
+                               f"found {text!r}") from None
+    if not vals:
+        raise CovanaValueError(f"{name}: expected at least one time in s")
+    if duration_s is None:
+        if any(not np.isfinite(v) or v < 0 for v in vals):
+            raise CovanaValueError(f"{name}: expected non-negative times in s, found {text!r}")
+    else:
+        bad = [v for v in vals if not np.isfinite(v) or v < 0 or v > duration_s * (1 + 1e-12)]
+        if bad:
+            raise CovanaValueError(f"{name}: expected times within 0..{duration_s:g} s (the trajectory), "
+                                   f"found {bad[0]:g} s")
+    return tuple(vals)
+
+
 def _times(text: str):
     try:
-        vals = [float(x) for x in text.replace(" ", "").split(",") if x]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--times: expected comma-separated seconds such as 100,300,600, "
-                                         f"found {text!r}") from None
-    if not vals or any(not np.isfinite(v) or v < 0 for v in vals):
-        raise argparse.ArgumentTypeError(f"--times: expected non-negative times in s, found {text!r}")
-    return sorted(set(vals))
+        return list(parse_times(text))
+    except CovanaValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _load_case(args, times=None):
@@ -278,7 +295,7 @@ def cmd_linearity(args) -> int:
     return 0 if c.passed else 1
 
 
-def _default_times(duration_s: float):
+def default_times(duration_s: float):
     """Quarter, half and end of a scenario, on a whole-second grid."""
     return sorted({float(np.floor(duration_s / 4)), float(np.floor(duration_s / 2)), float(duration_s)} - {0.0})
 
@@ -292,7 +309,7 @@ def cmd_validate(args) -> int:
     from covana.trajectory import load_path
 
     path = load_path(args.scenario)
-    times = args.times or _default_times(path.duration_s)
+    times = args.times or default_times(path.duration_s)
     if max(times) > path.duration_s + 1e-9:
         raise CovanaValueError(f"--times: {max(times):g} s is beyond the scenario's {path.duration_s:g} s")
     sensor = load_sensor(args.imu)

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from covana import cli
 from covana.errors import CovanaError, CovanaValueError
 
 #: The page the ``covana gui`` command serves.
@@ -65,19 +66,9 @@ def file_stamps(*refs) -> tuple:
 
 
 def parse_times(text: str, duration_s: float) -> tuple:
-    """Output times from "100, 300, 600" (s), checked against the trajectory's duration."""
-    try:
-        vals = sorted({float(x) for x in text.replace(" ", "").split(",") if x})
-    except ValueError:
-        raise CovanaValueError(f"output times: expected comma-separated seconds such as 100, 300, 600, "
-                               f"found {text!r}") from None
-    if not vals:
-        raise CovanaValueError("output times: expected at least one time in s")
-    bad = [v for v in vals if not np.isfinite(v) or v < 0 or v > duration_s * (1 + 1e-12)]
-    if bad:
-        raise CovanaValueError(f"output times: expected times within 0..{duration_s:g} s (the trajectory), "
-                               f"found {bad[0]:g} s")
-    return tuple(vals)
+    """Output times from "100, 300, 600" (s), checked against the trajectory's duration
+    (`covana.cli.parse_times`, errors naming the page's field)."""
+    return cli.parse_times(text, duration_s, name="output times")
 
 
 def format_value(v: float) -> str:
@@ -85,12 +76,6 @@ def format_value(v: float) -> str:
     if not np.isfinite(v):
         return "n/a"
     return f"{v:,.0f}" if abs(v) >= 1e4 else f"{v:.4g}"
-
-
-def default_times(duration_s: float) -> str:
-    """Quarter, half and end of the trajectory, as the CLI chooses them."""
-    ts = sorted({float(np.floor(duration_s / 4)), float(np.floor(duration_s / 2)), float(duration_s)} - {0.0})
-    return ", ".join(f"{t:g}" for t in ts)
 
 
 def load_case(scenario: str, sensor: str, duration_s: float | None = None):
@@ -281,7 +266,7 @@ def render(st):
     try:
         path, _ = load_case(scenario, sensor, duration_s)
         times = parse_times(times_text, path.duration_s) if times_text.strip() else \
-            parse_times(default_times(path.duration_s), path.duration_s)
+            tuple(cli.default_times(path.duration_s))
         case = Case(scenario, sensor, times, dt_s, tau, duration_s, file_stamps(scenario, sensor))
         with st.spinner("propagating..."):
             a = cached_analysis(case)
