@@ -67,7 +67,7 @@ _GROWTH = 16.0
 
 @dataclass(frozen=True)
 class ShapedTerms:
-    """Discrete terms of one shaped source over a stack of steps.
+    """Discrete terms of one noise source over a stack of steps (r = 0 for white noise).
 
     Attributes
     ----------
