@@ -21,9 +21,10 @@ import numpy as np
 
 from covana.app import options as opt
 from covana.errors import CovanaValueError
+from covana.report.allan_figure import AXES as _AXES, SENSOR_TYPES as _SENSORS
+from covana.report.allan_figure import allan_axes as _figure, finish_axes as _finish
+from covana.report.allan_figure import fig_allan_model as _plot_model, model_rows as _model_rows
 
-_AXES = ("x", "y", "z")
-_SENSORS = (("gyro", range(0, 3), "deg/h"), ("accel", range(3, 6), "ug"))
 _POINTS_PER_DECADE = 4
 
 
@@ -77,23 +78,6 @@ def _tau_grid(rate_hz: float, tau_max_s: float) -> np.ndarray:
     return np.logspace(math.log10(t0), math.log10(tau_max_s), n)
 
 
-def _model_rows(sensor, tau):
-    from covana.sensors.allan import model_adev
-    from covana.sensors.sources import SourceSet
-    from covana.units import si_factor
-
-    per_channel = model_adev(SourceSet(sensor).noise, tau)
-    rows = []
-    for name, channels, unit in _SENSORS:
-        k = si_factor(unit)
-        for ch in channels:
-            for term, adev in per_channel.get(ch, {}).items():
-                label = term.split(".", 1)[1] if term.startswith(name + ".") else term
-                rows += [{"sensor": name, "axis": _AXES[ch % 3], "term": label, "tau_s": float(t),
-                          "adev": float(a) / k, "unit": unit} for t, a in zip(tau, adev)]
-    return rows
-
-
 def _cmd_model(args) -> int:
     import pandas as pd
 
@@ -134,39 +118,6 @@ def _note(text: str, fmt: str) -> None:
     import sys
 
     print(text, file=sys.stderr if fmt == "json" else sys.stdout)
-
-
-def _figure(nrows: int, ncols: int):
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(4.2 * ncols, 3.4 * nrows), layout="constrained")
-    return fig, fig.subplots(nrows, ncols, squeeze=False)
-
-
-def _plot_model(rows, title: str):
-    sensors = [s for s, _c, _u in _SENSORS if any(r["sensor"] == s for r in rows)]
-    fig, axs = _figure(max(len(sensors), 1), 3)
-    for i, name in enumerate(sensors):
-        unit = next(u for s, _c, u in _SENSORS if s == name)
-        for j, axis in enumerate(_AXES):
-            ax = axs[i][j]
-            sub = [r for r in rows if r["sensor"] == name and r["axis"] == axis]
-            for term in dict.fromkeys(r["term"] for r in sub):
-                pts = [(r["tau_s"], r["adev"]) for r in sub if r["term"] == term and r["adev"] > 0]
-                if pts:
-                    t, a = zip(*pts)
-                    ax.loglog(t, a, "k-" if term == "total" else "--", lw=2 if term == "total" else 1, label=term)
-            ax.set_title(f"{name} {axis}")
-            _finish(ax, unit)
-    fig.suptitle(f"Allan deviation of {title}")
-    return fig
-
-
-def _finish(ax, unit: str) -> None:
-    ax.set_xlabel("tau (s)")
-    ax.set_ylabel(f"Allan deviation ({unit})")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
 
 
 def _save(fig, path):

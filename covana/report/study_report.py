@@ -1,8 +1,10 @@
 """The report of a user's study (``covana report STUDY.toml``).
 
-Per scenario a navigation-error figure (one column per sensor) and a budget
-table per sensor at the scenario's last study time, and a summary of the
-1-sigma errors at every study time; written like the paper's report
+Per sensor with datasheet stochastic terms the Allan deviation of its noise
+model and a table of the terms (:mod:`covana.report.allan_figure`); per
+scenario a navigation-error figure (one column per sensor) and a budget table
+per sensor at the scenario's last study time, and a summary of the 1-sigma
+errors at every study time; written like the paper's report
 (:mod:`covana.report.document`).
 """
 
@@ -17,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from covana.errors import CovanaValueError
+from covana.report.allan_figure import REPORT_TAU_S, fig_allan_model, has_datasheet_terms, model_rows, noise_terms_table
 from covana.report.cases import slice_analysis
 from covana.report.document import ReportDocument, Steps, check_destination
 from covana.report.figures import fig_navigation_errors
@@ -111,6 +114,7 @@ def study_document(study_file, *, progress: bool = True) -> ReportDocument:
              "(its terms at their signed values) and the ±1-sigma covariance envelope (every term as a "
              "1-sigma); the vertical channel is " + ("free." if tau is None else
                                                      f"damped by a third-order baro loop (τ = {tau:g} s)."))
+    _noise_models(doc, sensors)
     summary = []
     for k, (label, path) in enumerate(scenarios):
         t_out = times[label]
@@ -152,6 +156,29 @@ def study_document(study_file, *, progress: bool = True) -> ReportDocument:
     doc.table("table-summary", "1-sigma at the study's times", pd.DataFrame(summary))
     doc.runtime_s = time.perf_counter() - t_start
     return doc
+
+
+def _noise_models(doc: ReportDocument, sensors) -> None:
+    """Per sensor with datasheet stochastic terms: the Allan deviation of its noise model
+    (closed forms, per term and total) and a table of its terms."""
+    noisy = [(label, model) for label, model in sensors if has_datasheet_terms(model)]
+    if not noisy:
+        return
+    doc.heading("Sensor noise models")
+    doc.para("The Allan deviation of each sensor's stochastic terms (dashed) and their total (black), from the "
+             "closed forms of covana.sensors.allan (white noise N/√τ, random walk K√(τ/3), first-order "
+             "Gauss-Markov; a bias instability B as the sum of Gauss-Markov terms that covana propagates, "
+             "within 10 % of its flicker floor 0.664 B over its band), gyro in deg/h and accelerometer in µg, "
+             f"for cluster times τ from {REPORT_TAU_S[0]:g} s to {REPORT_TAU_S[-1]:g} s (`covana allan SENSOR` "
+             "prints the same numbers).")
+    for s_label, model in noisy:
+        slug = _slug(s_label)
+        doc.figure(f"fig-allan-{slug}", fig_allan_model(model_rows(model, REPORT_TAU_S), s_label,
+                                                        merge_equal_axes=True),
+                   f"{s_label}: Allan deviation of the noise model per term and total.")
+        doc.table(f"table-noise-{slug}", f"Stochastic terms of {s_label}", noise_terms_table(model), text=True,
+                  note="Values in the datasheet units of the sensor file (a 3-vector is x, y, z); each term is "
+                       "its own row of the budget tables.")
 
 
 def _slug(s: str) -> str:
