@@ -4,7 +4,8 @@ The page (driven headless with Streamlit's AppTest) is given the catalogue's
 tactical-mems and an uploaded sensor file with a Gauss-Markov list; its budget must
 show one row per stochastic term, named as the sensor file names it, with the
 library's numbers (`covana.lincov.budget` on the same sensor, path and baro loop,
-computed here independently of the page).  The expected row names come from the
+computed here independently of the page), and its list of the sensor's terms the
+file's values in datasheet units.  The expected row names and values come from the
 sensor TOML itself (read with tomllib), not from covana.
 """
 
@@ -58,6 +59,33 @@ def _stochastic_rows(raw: dict) -> set:
     return rows
 
 
+def _shown_terms(at) -> dict:
+    """term -> (number, unit) of the Budget tab's table of the sensor's stochastic terms."""
+    (df,) = [d.value for d in at.tabs[0].dataframe if list(d.value.columns) == ["term", "value", "model"]]
+    out = {}
+    for term, value in zip(df.term, df.value):
+        number, unit = value.split(" ", 1)
+        out[term] = (float(number), unit)
+    return out
+
+
+def _file_terms(raw: dict, to_datasheet=None) -> dict:
+    """term -> (number, unit) of the stochastic terms (and turn-on bias) of a sensor TOML;
+    ``to_datasheet`` maps (term, number, unit) of the file to the datasheet unit."""
+    out = {}
+    for section, keys in STOCHASTIC_KEYS.items():
+        for key in keys + ("bias",):
+            v = raw.get(section, {}).get(key)
+            if v is None:
+                continue
+            items = ([(f"{section}.gauss_markov[{i}]", g["sigma"]) for i, g in enumerate(v)] if key == "gauss_markov"
+                     else [(f"{section}.{key}", v["value"] if isinstance(v, dict) else v)])
+            for term, text in items:
+                number, unit = text.split(" ", 1)
+                out[term] = (to_datasheet or (lambda t, n, u: (n, u)))(term, float(number), unit)
+    return out
+
+
 def _library_budget(sensor_ref) -> object:
     path = scenario("flight")
     a = analyse(path, load_sensor(sensor_ref), times_s=TIMES, baro=BaroLoop.at_path_start(path, 100.0))
@@ -95,6 +123,9 @@ def test_catalogue_multi_term_sensor_budget_rows():
     at.selectbox(key="sensor").set_value("tactical-mems").run()
     _no_trouble(at)
     _check_budget(at.tabs[0].dataframe[0].value, _library_budget("tactical-mems"), stochastic)
+    # the page lists the sensor's terms as the file gives them (the file uses the datasheet units)
+    shown = _shown_terms(at)
+    assert shown == {k: (pytest.approx(n, rel=1e-12), u) for k, (n, u) in _file_terms(raw).items()}
     # the sensor trade takes the datasheet entries too
     at.multiselect(key="trade_sensors").select("adis16495-1").run()
     _no_trouble(at)
@@ -122,6 +153,15 @@ def test_uploaded_multi_term_sensor_budget_rows(tmp_path):
     shown = at.tabs[0].dataframe[0].value
     _check_budget(shown, expected, stochastic)
     assert set(shown.index) == stochastic | {"total"}  # the file has no other term
+    # the terms listed in datasheet units: the ARW 6 deg/h/sqrt(Hz) is 6 / 60 deg/sqrt(h)
+    # (1 deg/sqrt(h) = 60 deg/h/sqrt(Hz)); the others are given in their datasheet units
+    def datasheet(term, n, unit):
+        return (n / 60.0, "deg/sqrt(h)") if unit == "deg/h/sqrt(Hz)" else (n, unit)
+
+    listed = _shown_terms(at)
+    assert listed == {k: (pytest.approx(n, rel=1e-12), u)
+                      for k, (n, u) in _file_terms(tomllib.loads(UPLOADED), datasheet).items()}
+    assert listed["gyro.arw"] == (pytest.approx(0.1, rel=1e-12), "deg/sqrt(h)")
     # by axis, the noise terms are still one row each (they are not split per axis)
     at.radio(key="by").set_value("axis").run()
     _no_trouble(at)

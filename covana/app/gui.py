@@ -242,6 +242,7 @@ def _sidebar(st):
 def render(st):
     """Build the page with the Streamlit module ``st`` (see `covana/gui_app.py`)."""
     from covana.lincov.budget import BUDGET_QUANTITIES, budget, budget_table
+    from covana.report.allan_figure import noise_terms_table
     from covana.sensors.catalogue import CATALOGUE
 
     st.set_page_config(page_title="covana", layout="wide")
@@ -264,7 +265,7 @@ def render(st):
         return linearity(case)
 
     try:
-        path, _ = load_case(scenario, sensor, duration_s)
+        path, model = load_case(scenario, sensor, duration_s)
         times = parse_times(times_text, path.duration_s) if times_text.strip() else \
             tuple(cli.default_times(path.duration_s))
         case = Case(scenario, sensor, times, dt_s, tau, duration_s, file_stamps(scenario, sensor))
@@ -307,6 +308,10 @@ def render(st):
         st.bar_chart(share, x="source", y="percent", horizontal=True, sort="-percent",
                      x_label="", y_label=f"percent of the variance of {q} at {t_sel:g} s")
         st.download_button("budget as CSV", long.to_csv(index=False), file_name="budget.csv", mime="text/csv")
+        terms = noise_terms_table(model)  # each a row of the budget above
+        if not terms.empty:
+            with st.expander("the sensor's stochastic terms (datasheet units)"):
+                st.dataframe(terms, width="stretch", hide_index=True)
 
     with tab_hist:
         chosen = st.multiselect("quantities (1-sigma)", list(BUDGET_QUANTITIES) + ["cep50_m"],
