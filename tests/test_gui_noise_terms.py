@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from covana.app.gui import FILE_CHOICE, APP
+from covana.app.gui import APP, FILE_CHOICE
 from covana.lincov.budget import budget, budget_table
 from covana.lincov.propagate import analyse
 from covana.nav.strapdown import BaroLoop

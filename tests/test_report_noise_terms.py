@@ -15,7 +15,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from covana.report.allan_figure import REPORT_TAU_S, fig_allan_model, has_datasheet_terms, model_rows, noise_terms_table
+from covana.report.allan_figure import (
+    REPORT_TAU_S,
+    fig_allan_model,
+    has_datasheet_terms,
+    model_rows,
+    noise_terms_table,
+)
 from covana.report.study_report import study_report
 from covana.sensors.catalogue import load_sensor
 

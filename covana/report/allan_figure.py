@@ -193,10 +193,11 @@ def noise_terms_table(sensor):
             if v is None:
                 continue
             if key == "bias_instability":
-                low, high = (float(str(b).split()[0]) for b in v["band"])
+                low, high = getattr(sensor, section).bias_instability.band_s
                 n = len(flicker_taus((low, high)))
-                rows.append((path, str(v["value"]), f"flicker: floor {FLICKER_FACTOR:.3f} B, as {n} Gauss-Markov "
-                                                     f"terms over {low:g} s to {high:g} s"))
+                rows.append((path, str(v["value"]),
+                             f"flicker: floor {FLICKER_FACTOR:.3f} B, as {n} Gauss-Markov terms over {low:g} s to "
+                             f"{high:g} s"))
             elif key == "gauss_markov":
                 rows += [(f"{path}[{i}]", str(g["sigma"]), f"{_GM_TEXT}, τ = {g['tau']}") for i, g in enumerate(v)]
             elif key in ("random_drift", "random_bias"):
