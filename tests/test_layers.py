@@ -18,7 +18,7 @@ import covana
 ROOT = Path(covana.__file__).parent
 
 #: Bottom to top.  A module may import its own layer and those below it.
-LAYERS = ("base", "nav", "sensors", "lincov", "montecarlo", "studies", "report", "app")
+LAYERS = ("base", "nav", "sensors", "lincov", "aided", "montecarlo", "studies", "report", "app")
 BASE_MODULES = {"errors", "units", "io", "workload", "__init__"}
 #: ``python -m covana`` is the command line.
 APP_MODULES = {"__main__"}

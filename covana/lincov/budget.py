@@ -20,6 +20,12 @@ BUDGET_QUANTITIES = QUANTITIES + ("horiz_m",)
 GROUPINGS = ("group", "axis")
 
 
+def budget_quantities(analysis) -> tuple:
+    """The quantities of an analysis's budget: its output quantities and horiz_m
+    (BUDGET_QUANTITIES, and an aided analysis's estimated sensor terms before horiz_m)."""
+    return tuple(getattr(analysis, "quantities", QUANTITIES)) + ("horiz_m",)
+
+
 def source_variances(analysis, *, by: str = "group"):
     """Variance of every output quantity per source.
 
@@ -74,11 +80,12 @@ def budget(analysis, *, by: str = "group", quantities=None, keep_zero: bool = Fa
     """
     import pandas as pd
 
-    qs = list(BUDGET_QUANTITIES if quantities is None else quantities)
+    valid = budget_quantities(analysis)
+    qs = list(valid if quantities is None else quantities)
     for q in qs:
-        if q not in BUDGET_QUANTITIES:
-            raise choice_error("quantity", q, BUDGET_QUANTITIES)
-    qi = [BUDGET_QUANTITIES.index(q) for q in qs]
+        if q not in valid:
+            raise choice_error("quantity", q, valid)
+    qi = [valid.index(q) for q in qs]
     names, var = source_variances(analysis, by=by)
     var = np.nan_to_num(var[:, qi, :], nan=0.0)  # roll/heading are NaN at pitch 90 deg
     total = var.sum(axis=-1)
@@ -102,5 +109,5 @@ def budget_table(df, time_s: float, *, value: str = "sigma"):
     sel = df[np.isclose(df.time_s, time_s)]
     wide = sel.pivot(index="source", columns="quantity", values=value)
     order = [s for s in dict.fromkeys(sel.source) if s != "total"] + ["total"]
-    cols = [q for q in BUDGET_QUANTITIES if q in wide.columns]
+    cols = [q for q in dict.fromkeys(sel.quantity) if q in wide.columns]
     return wide.loc[order, cols]

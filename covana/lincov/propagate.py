@@ -126,6 +126,9 @@ class Analysis:
     states : tuple of str
     reference : Trajectory
         The reference at the output times.
+    quantities : tuple of str
+        The rows of H: QUANTITIES, and for an aided analysis the estimated
+        sensor terms (``gyro.bias.x_deg_per_h``).
     """
 
     time_s: np.ndarray
@@ -136,6 +139,7 @@ class Analysis:
     states: tuple
     reference: object
     info: dict = field(default_factory=dict)
+    quantities: tuple = QUANTITIES
 
     # -- covariance ------------------------------------------------------------
     def covariance(self, sigma=None):
@@ -159,14 +163,17 @@ class Analysis:
 
     def sigma(self):
         """1-sigma of every quantity at the output times, with horiz_m (DRMS) and cep50_m."""
+        return self._sigma_of(self.covariance())
+
+    def _sigma_of(self, P):
+        """The sigma table of an error-state covariance stack P (T, n, n)."""
         import pandas as pd
 
         from covana.lincov.stats import cep
 
-        P = self.covariance()
         Y = np.einsum("tqn,tnm,trm->tqr", self.H, P, self.H)
         var = np.diagonal(Y, axis1=1, axis2=2)
-        df = pd.DataFrame(np.sqrt(np.maximum(var, 0.0)), columns=list(QUANTITIES))
+        df = pd.DataFrame(np.sqrt(np.maximum(var, 0.0)), columns=list(self.quantities))
         df.insert(0, "time_s", self.time_s)
         df["horiz_m"] = np.sqrt(var[:, 0] + var[:, 1])
         df["cep50_m"] = cep(Y[:, 0:2, 0:2], 0.5)
@@ -182,7 +189,7 @@ class Analysis:
 
         val = self.sources.value if values is None else np.asarray(values, dtype=float)
         Y = np.einsum("tqn,tnp,p->tq", self.H, self.S, val)
-        df = pd.DataFrame(Y, columns=list(QUANTITIES))
+        df = pd.DataFrame(Y, columns=list(self.quantities))
         df.insert(0, "time_s", self.time_s)
         return df
 

@@ -1,0 +1,284 @@
+"""Aiding files (TOML): the measurements and the filter's specification.
+
+An aiding file says what aids the inertial navigator and what the Kalman filter
+believes.  Units are strings parsed by pint (a bare number takes the unit shown)::
+
+    name = "gnss-1hz-outage"
+    description = "GNSS position at 1 Hz with a 60 s outage at 300 s"
+
+    [[measurement]]
+    type = "gnss_position"                 # see the table below
+    sigma = ["2 m", "2 m", "4 m"]          # north, east, down; a scalar means all axes
+    sigma_assumed = ["1 m", "1 m", "2 m"]  # what the filter believes (default: sigma)
+    tau = "60 s"                           # optional: the true error is Gauss-Markov
+    rate = "1 Hz"
+    outages = [[300, 360]]                 # s: no measurement in (300, 360]
+    during = [[0, 600]]                    # s: only inside [a, b] (default: the whole path)
+
+    [[measurement]]
+    type = "position_fix"
+    sigma = "5 m"
+    times = [120, 480]                     # s: a one-off fix at each time
+
+    [filter]
+    estimate = ["gyro.bias", "accel.bias"] # sensor terms the filter carries as states
+    [filter.assumed]                       # the filter's beliefs, sensor-file keys (default: the truth)
+    gyro = { bias = "2 deg/h" }
+
+=================  ====================================  ==========  =====================
+``type``           what                                  sigma unit  keys
+=================  ====================================  ==========  =====================
+``gnss_position``  GNSS position, north/east/down        m           rate; tau allowed
+``gnss_velocity``  GNSS velocity, north/east/down        m/s         rate; tau allowed
+``zupt``           zero velocity while at rest           m/s         rate; at rest only
+``baro_altitude``  barometric altitude                   m           rate; tau allowed
+``heading``        heading (magnetometer, dual antenna)  deg         rate
+``position_fix``   position fix, north/east/down         m           times (s), no rate
+=================  ====================================  ==========  =====================
+
+Outages are half-open, (a, b]: the last measurement before the outage is at or
+before a, none is made after a up to and including b, so the sigma reported at b
+is the drift after b - a seconds without the aid (the sigma at an update time is
+always the one after the update).
+
+The filter (:mod:`covana.aided.design`) estimates the navigation error (9 states,
+plus the baro loop's) and the sensor terms in ``estimate``: any random-constant term
+(``gyro.bias``, ``accel.bias``, ``gyro.scale_factor``, ...: each of its axes a
+state) or a random-walk / Gauss-Markov term with one process per axis
+(``gyro.rrw``, ``accel.acc_rw``, ``gyro.gauss_markov[0]``, a Gauss-Markov
+``gyro.random_drift``).  ``filter.assumed`` overrides sensor-file keys of the truth
+sensor to give the filter's model (its initial covariance, the estimated terms'
+models, its process noise: the assumed white-noise terms).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from covana.aided.measurements import TYPES
+from covana.aided.measurements.base import Schedule
+from covana.errors import CovanaTypeError, CovanaValueError, choice_error
+from covana.io import read_toml
+from covana.units import to_si
+
+_TOP_KEYS = ("name", "description", "measurement", "filter")
+_MEASUREMENT_KEYS = ("type", "sigma", "sigma_assumed", "tau", "rate", "times", "during", "outages")
+_FILTER_KEYS = ("estimate", "assumed")
+_ASSUMED_SECTIONS = ("gyro", "accel", "initial", "baro")
+#: Longest correlation time of a measurement error (s), as for the sensor terms.
+MAX_TAU_S = 1e12
+
+
+@dataclass(frozen=True)
+class FilterSpec:
+    """What the filter estimates and believes.
+
+    Attributes
+    ----------
+    estimate : tuple of str
+        Sensor-term names carried as filter states (``gyro.bias``).
+    assumed : dict
+        Sensor-file tables (``{"gyro": {"bias": "2 deg/h"}}``) merged over the truth
+        sensor to give the filter's model.
+    """
+
+    estimate: tuple = ()
+    assumed: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Aiding:
+    """An aiding file: its measurements and its filter.
+
+    Attributes
+    ----------
+    name, description : str
+    measurements : tuple of Measurement
+    filter : FilterSpec
+    source : str
+        The file it came from, for messages.
+    """
+
+    name: str
+    description: str
+    measurements: tuple
+    filter: FilterSpec
+    source: str = "<dict>"
+
+    @property
+    def max_rate_hz(self) -> float:
+        return max((m.max_rate_hz for m in self.measurements), default=0.0)
+
+
+def _show(v) -> str:
+    s = repr(v)
+    return s if len(s) <= 60 else s[:57] + "..."
+
+
+def _check_keys(d: dict, valid, where: str) -> None:
+    for k in d:
+        if k not in valid:
+            raise CovanaValueError(f"{where}{k}: unknown key; valid keys: {', '.join(valid)}")
+
+
+def _positive(value, unit: str, name: str, *, allow_zero: bool = False) -> float:
+    x = to_si(value, unit, name=name)
+    if not (x > 0.0 or (allow_zero and x == 0.0)):
+        raise CovanaValueError(f"{name}: expected a value > 0 {unit}, found {_show(value)}")
+    return x
+
+
+def _sigma(value, unit: str, dim: int, name: str) -> np.ndarray:
+    """A scalar (all axes) or a list of ``dim`` values, each > 0, in SI."""
+    items = value if isinstance(value, list) else [value]
+    if isinstance(value, list) and len(items) != dim:
+        raise CovanaValueError(f"{name}: expected a scalar or {dim} values, found {len(items)}")
+    out = np.array([_positive(v, unit, f"{name}" if len(items) == 1 else f"{name}[{i}]")
+                    for i, v in enumerate(items)])
+    return np.broadcast_to(out, (dim,)).copy()
+
+
+def _seconds(value, name: str) -> float:
+    x = to_si(value, "s", name=name)
+    if not np.isfinite(x):
+        raise CovanaValueError(f"{name}: expected a finite time in s, found {_show(value)}")
+    return x
+
+
+def _intervals(value, name: str) -> tuple:
+    """A list of [a, b] (s) with a < b."""
+    if not isinstance(value, list) or not value:
+        raise CovanaTypeError(f"{name}: expected a non-empty list of [start, end] intervals in s, found "
+                              f"{_show(value)}")
+    out = []
+    for i, iv in enumerate(value):
+        if not isinstance(iv, list) or len(iv) != 2:
+            raise CovanaValueError(f"{name}[{i}]: expected [start, end] in s, found {_show(iv)}")
+        a, b = (_seconds(v, f"{name}[{i}]") for v in iv)
+        if not (0.0 <= a < b):
+            raise CovanaValueError(f"{name}[{i}]: expected 0 <= start < end, found [{a:g}, {b:g}] s")
+        out.append((a, b))
+    return tuple(out)
+
+
+def _measurement(d, i: int, source: str, label: str):
+    where = f"measurement[{i}]."
+    if not isinstance(d, dict):
+        raise CovanaTypeError(f"measurement[{i}]: expected a table ([[measurement]]), found {_show(d)}")
+    _check_keys(d, _MEASUREMENT_KEYS, where)
+    if "type" not in d:
+        raise CovanaValueError(f"measurement[{i}].type: missing; valid types: {', '.join(TYPES)}")
+    kind = d["type"]
+    if kind not in TYPES:
+        raise choice_error(f"measurement[{i}].type", kind, TYPES)
+    cls = TYPES[kind]
+    if "sigma" not in d:
+        raise CovanaValueError(f"{where}sigma: missing (the aid's 1-sigma error in {cls.UNIT})")
+    sigma = _sigma(d["sigma"], cls.UNIT, cls.dim_of(), f"{where}sigma")
+    assumed = (_sigma(d["sigma_assumed"], cls.UNIT, cls.dim_of(), f"{where}sigma_assumed")
+               if "sigma_assumed" in d else sigma.copy())
+    tau = None
+    if "tau" in d:
+        if not cls.CORRELATED:
+            raise CovanaValueError(f"{where}tau: a {kind} error is white here; a correlated error (tau) is "
+                                   f"allowed for {', '.join(t for t, c in TYPES.items() if c.CORRELATED)}")
+        tau = _positive(d["tau"], "s", f"{where}tau")
+        if tau > MAX_TAU_S:
+            raise CovanaValueError(f"{where}tau: expected at most {MAX_TAU_S:g} s, found {_show(d['tau'])}")
+    if kind == "position_fix":
+        if "rate" in d:
+            raise CovanaValueError(f"{where}rate: a position_fix is made at listed times; give times = [...] (s)")
+        if "times" not in d:
+            raise CovanaValueError(f"{where}times: missing (the times of the fixes, s)")
+        if not isinstance(d["times"], list) or not d["times"]:
+            raise CovanaTypeError(f"{where}times: expected a non-empty list of times in s, found {_show(d['times'])}")
+        times = tuple(_seconds(v, f"{where}times[{k}]") for k, v in enumerate(d["times"]))
+        if min(times) < 0:
+            raise CovanaValueError(f"{where}times: expected times >= 0 s, found {min(times):g} s")
+        if len(set(times)) != len(times):
+            raise CovanaValueError(f"{where}times: a time is listed twice")
+        schedule = Schedule(times_s=tuple(sorted(times)),
+                            during=_intervals(d["during"], f"{where}during") if "during" in d else None,
+                            outages=_intervals(d["outages"], f"{where}outages") if "outages" in d else ())
+    else:
+        if "times" in d:
+            raise CovanaValueError(f"{where}times: only a position_fix takes listed times; give rate = \"1 Hz\"")
+        if "rate" not in d:
+            raise CovanaValueError(f"{where}rate: missing (the measurement rate, e.g. \"1 Hz\")")
+        rate = _positive(d["rate"], "Hz", f"{where}rate")
+        schedule = Schedule(rate_hz=rate,
+                            during=_intervals(d["during"], f"{where}during") if "during" in d else None,
+                            outages=_intervals(d["outages"], f"{where}outages") if "outages" in d else ())
+    return cls(label=label, sigma=sigma, sigma_assumed=assumed, schedule=schedule, tau_s=tau,
+               where=f"{source}: measurement[{i}] ({kind})")
+
+
+def _filter(d, source: str) -> FilterSpec:
+    if not isinstance(d, dict):
+        raise CovanaTypeError(f"filter: expected a table ([filter]), found {_show(d)}")
+    _check_keys(d, _FILTER_KEYS, "filter.")
+    est = d.get("estimate", [])
+    if not isinstance(est, list) or not all(isinstance(e, str) for e in est):
+        raise CovanaTypeError(f"filter.estimate: expected a list of sensor-term names such as \"gyro.bias\", "
+                              f"found {_show(est)}")
+    if len(set(est)) != len(est):
+        raise CovanaValueError(f"filter.estimate: a term is listed twice: {_show(est)}")
+    assumed = d.get("assumed", {})
+    if not isinstance(assumed, dict):
+        raise CovanaTypeError(f"filter.assumed: expected a table of sensor-file sections, found {_show(assumed)}")
+    for k, v in assumed.items():
+        if k not in _ASSUMED_SECTIONS:
+            raise CovanaValueError(f"filter.assumed.{k}: unknown section; valid sections: "
+                                   f"{', '.join(_ASSUMED_SECTIONS)}")
+        if not isinstance(v, dict):
+            raise CovanaTypeError(f"filter.assumed.{k}: expected a table of sensor-file keys, found {_show(v)}")
+    return FilterSpec(estimate=tuple(est), assumed={k: dict(v) for k, v in assumed.items()})
+
+
+def aiding_from_dict(d: dict, *, source: str = "<dict>") -> Aiding:
+    """Build an :class:`Aiding` from an aiding-file table (the TOML as a dict).
+
+    Raises
+    ------
+    CovanaValueError, CovanaTypeError
+        One line naming the file and the key (``measurement[0].sigma``), the
+        expected and the found value.
+    """
+    try:
+        if not isinstance(d, dict):
+            raise CovanaTypeError(f"expected a table, found {_show(d)}")
+        _check_keys(d, _TOP_KEYS, "")
+        raw = d.get("measurement", [])
+        if not isinstance(raw, list) or not raw:
+            raise CovanaValueError("measurement: expected at least one [[measurement]] table")
+        counts: dict[str, int] = {}
+        ms = []
+        for i, m in enumerate(raw):
+            kind = m.get("type") if isinstance(m, dict) else None
+            k = counts.get(kind, 0)
+            counts[kind] = k + 1
+            label = f"{kind}" if k == 0 else f"{kind}[{k}]"
+            ms.append(_measurement(m, i, source, label))
+        spec = _filter(d.get("filter", {}), source)
+        for key in ("name", "description"):
+            if key in d and not isinstance(d[key], str):
+                raise CovanaTypeError(f"{key}: expected a string, found {_show(d[key])}")
+    except (CovanaValueError, CovanaTypeError) as exc:
+        msg = str(exc)
+        if source != "<dict>" and not msg.startswith(source):
+            msg = f"{source}: {msg}"
+        raise type(exc)(msg) from None
+    name = d.get("name") or (Path(source).stem if source != "<dict>" else "aiding")
+    return Aiding(name=name, description=d.get("description", ""), measurements=tuple(ms), filter=spec,
+                  source=source)
+
+
+def load_aiding(path) -> Aiding:
+    """Read an aiding file (TOML); see the module docstring for its keys."""
+    if isinstance(path, Aiding):
+        return path
+    p = Path(path)
+    return aiding_from_dict(read_toml(p, what="aiding file", key="--aiding"), source=str(p))

@@ -1,0 +1,321 @@
+"""True and design covariance of an aided navigator's estimation error, per error source.
+
+The filter (:mod:`covana.aided.design`, :mod:`covana.aided.riccati`) computes its gains
+K_k from its own design model.  With the gains fixed, the estimation error is linear
+in every error source of the truth, so the covariance analysis of a Kalman filter
+whose design model differs from the truth (Gelb 1974, sec. 7.2 and 7.4; Maybeck
+1979, sec. 6.8) splits exactly into one part per source, as the free-inertial
+analysis (:mod:`covana.lincov.propagate`) does.
+
+Open loop and closed loop.  A real filter feeds each estimate back into the
+navigation solution and the sensor compensation (:mod:`covana.montecarlo`'s
+filter does); in the linear model the estimation error is then the same as that of
+the filter run open loop beside a free-inertial navigator (Maybeck 1979, sec. 6.9),
+so the truth here is the free-inertial error x of eq. 21 and the filter's estimate
+z_hat follows it:
+
+    between measurements   x <- Phi x + w,          z_hat <- Phi_f z_hat
+    at a measurement       z_hat <- (I - K H_f) z_hat + K (H x + v)
+
+and the estimation error is e = M x - z_hat, with M the truth's meaning of each
+filter state (the navigation error; the true value of an estimated sensor term).
+
+Per source, exactly:
+
+* a random constant p (a bias, a scale factor, an initial error) drives the truth's
+  sensitivity S_p (as in the free-inertial analysis) and the filter's response Z_p;
+  its error is e_p = M S_p + E_p - Z_p, with E_p the true value of p where the filter
+  estimates it;
+* a noise source j (a sensor's white, random-walk or Gauss-Markov term, or an aid's
+  noise) has its own joint covariance of [x_j (with its shaping states); z_hat_j]:
+  blocks Pxx, C = E[x z_hat^T], Pzz, propagated and updated as above;
+
+and the total true covariance of e is sum_p sigma_p^2 e_p e_p^T + sum_j P_e,j, which
+a test compares with the jointly propagated augmented system.  The design
+covariance is the filter's own P.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from covana.aided.design import FilterDesign, assumed_sensor, check_rates
+from covana.aided.riccati import joseph_update, propagate, symmetric
+from covana.errors import CovanaValueError
+from covana.lincov.discretize import van_loan
+from covana.lincov.error_model import BARO_STATE, INS_STATES
+from covana.lincov.propagate import (QUANTITIES, Analysis, _check_sources, _model_grid, _noise_augmented,
+                                     _noise_P0, _step_averages, check_model_step, default_model_step,
+                                     is_stationary, output_map)
+from covana.nav.earth import WGS84, Ellipsoid
+from covana.sensors.sources import NoiseSource, SourceSet
+
+_CHUNK_STEPS = 1024
+
+
+class AidedSources:
+    """The truth's error sources plus the aids' noises, as the budget reads them.
+
+    The parameters are the truth sensor's (:class:`SourceSet`); the noise sources are
+    the sensor's followed by one per measurement (``aiding.gnss_position``).
+    """
+
+    def __init__(self, truth: SourceSet, measurements):
+        self.truth = truth
+        self.sensor = truth.sensor
+        self.parameters = truth.parameters
+        extra = tuple(NoiseSource(m.source, (), "white" if m.tau_s is None else "gauss-markov",
+                                  np.asarray(m.sigma, float), m.tau_s) for m in measurements)
+        self.noise = truth.noise + extra
+
+    n_params = property(lambda self: self.truth.n_params)
+    sigma = property(lambda self: self.truth.sigma)
+    value = property(lambda self: self.truth.value)
+
+    def groups(self, by: str = "group"):
+        return self.truth.groups(by)
+
+
+@dataclass
+class AidedAnalysis(Analysis):
+    """An :class:`~covana.lincov.propagate.Analysis` of the estimation error of an aided
+    navigator: ``S``, ``P_noise`` and ``H`` are over the filter's states (``states``),
+    so budgets, sigmas and responses read as in the free-inertial case.
+
+    Attributes (beyond Analysis)
+    ----------------------------
+    P_design : ndarray (T, n_f, n_f)
+        The filter's own covariance at the output times.
+    design : FilterDesign
+    aiding : Aiding
+    """
+
+    P_design: np.ndarray = None
+    design: FilterDesign = None
+    aiding: object = None
+
+    def design_sigma(self):
+        """The filter's believed 1-sigma of every quantity (as :meth:`sigma`)."""
+        return self._sigma_of(self.P_design)
+
+    def sigma_ratio(self):
+        """True over design 1-sigma, per quantity and time (> 1: the filter is optimistic)."""
+        true, design = self.sigma(), self.design_sigma()
+        cols = [c for c in true.columns if c != "time_s"]
+        out = true.copy()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out[cols] = np.where(design[cols].to_numpy() > 0, true[cols].to_numpy() / design[cols].to_numpy(),
+                                 np.nan)
+        return out
+
+
+def _measurement_blocks(measurements, dt, n: int, na: int):
+    """Phi and Qd (K, M, na, na) of the measurement-noise sources at steps dt: identity and
+    zero, except a Gauss-Markov error's states (exp(-dt/tau), sigma^2 (1 - exp(-2 dt/tau)))."""
+    K, M = len(dt), len(measurements)
+    Phi = np.broadcast_to(np.eye(na), (K, M, na, na)).copy()
+    Qd = np.zeros((K, M, na, na))
+    for i, m in enumerate(measurements):
+        if m.tau_s is None:
+            continue
+        d = m.dim
+        r = n + np.arange(d)
+        a = np.exp(-dt / m.tau_s)
+        Phi[:, i, r, r] = a[:, None]
+        Qd[:, i, r, r] = (np.asarray(m.sigma) ** 2)[None, :] * (1.0 - a[:, None] ** 2)
+    return Phi, Qd
+
+
+def analyse_aided(path, sensor, aiding, *, times_s=None, dt_s: float | None = None, baro="default",
+                  earth: Ellipsoid = WGS84, progress=None) -> AidedAnalysis:
+    """The true and design covariance of an aided navigator's estimation error.
+
+    Parameters
+    ----------
+    path : Path
+        The reference trajectory.
+    sensor : SensorModel
+        The true sensor.
+    aiding : Aiding
+        Measurements and filter (:func:`covana.aided.aiding.load_aiding`).
+    times_s : array_like, optional
+        Output times (default: every model step).  At a measurement time the output is
+        after the update.
+    dt_s : float, optional
+        Model step (s); default 0.1 s moving, at rest min(10 s, 1 / the highest
+        measurement rate).
+    baro : BaroLoop, None or "default"
+        As :func:`covana.lincov.propagate.analyse`.
+    earth : Ellipsoid
+    progress : callable, optional
+        ``progress(done_steps, total_steps)``.
+
+    Returns
+    -------
+    AidedAnalysis
+    """
+    truth = SourceSet(sensor, include_zero=True)
+    _check_sources(truth)
+    spec = aiding.filter
+    assumed = SourceSet(assumed_sensor(sensor, spec.assumed, source=f"{aiding.source}: filter.assumed"),
+                        include_zero=True)
+    _check_sources(assumed)
+    T = float(path.duration_s)
+    if times_s is not None:
+        times_s = np.unique(np.asarray(times_s, dtype=float).ravel())
+        if times_s.size == 0:
+            raise CovanaValueError("times_s: expected at least one output time")
+        if times_s[0] < 0 or times_s[-1] > T * (1 + 1e-12):
+            raise CovanaValueError(f"times_s: expected times within the trajectory's 0..{T:g} s, "
+                                   f"found {times_s[0]:g}..{times_s[-1]:g} s")
+    if baro == "default":
+        from covana.nav.strapdown import BaroLoop
+
+        baro = BaroLoop.at_path_start(path, 100.0, earth=earth)
+    moving = not is_stationary(path)
+    name = "dt_s"
+    if dt_s is None:
+        dt_s, name = default_model_step(T, moving=moving), "dt_s (the default)"
+        if not moving and aiding.max_rate_hz > 0:
+            dt_s = min(dt_s, 1.0 / aiding.max_rate_hz)
+    dt_s = check_model_step(dt_s, T, moving=moving, baro=baro, noise=truth.noise + assumed.noise, name=name)
+    check_rates(aiding, dt_s, name=name)
+    n = 9 if baro is None else 10
+    design = FilterDesign(truth, assumed, spec.estimate, n, where=f"{aiding.source}: filter.estimate")
+    ms = aiding.measurements
+    m_times = []
+    for m in ms:
+        t = m.schedule.times(T, where=m.where)
+        m.check_path(path, t)
+        m_times.append(t)
+    events = np.concatenate(m_times + ([times_s] if times_s is not None else []))
+    grid = _model_grid(T, float(dt_s), np.unique(events) if events.size else None)
+    if times_s is None:
+        out_idx = np.arange(len(grid))
+    else:
+        out_idx = np.minimum(np.searchsorted(grid, times_s - 1e-7), len(grid) - 1)
+    slot = np.full(len(grid), -1)
+    slot[out_idx] = np.arange(len(out_idx))
+    # measurements due at each grid point, with their H at those times
+    due: dict[int, list] = {}
+    for i, (m, t) in enumerate(zip(ms, m_times)):
+        if not len(t):
+            continue
+        g = np.minimum(np.searchsorted(grid, t - 1e-7), len(grid) - 1)
+        Hm = m.H(path.evaluate(t), n, earth=earth)
+        for k, gk in enumerate(g):
+            due.setdefault(int(gk), []).append((i, Hm[k]))
+
+    noise = truth.noise
+    J, Mn, nf = len(noise), len(ms), design.n
+    na = n + 3
+    Jt = J + Mn
+    ref0 = path.evaluate(np.array([0.0]))
+    lat0, h0, C0, e0 = float(ref0.lat_rad[0]), float(ref0.h_m[0]), ref0.C_nb[0], ref0.euler_rad[0]
+    # truth: sensitivities of the random constants and the joint covariances of the noises
+    S = truth.initial_state(lat0, h0, C0, e0, n, earth=earth)  # (n, P)
+    Z = np.zeros((nf, truth.n_params))
+    Pxx = np.zeros((Jt, na, na))
+    Pxx[:J] = _noise_P0(noise, n)
+    for i, m in enumerate(ms):
+        if m.tau_s is not None:
+            r = n + np.arange(m.dim)
+            Pxx[J + i, r, r] = np.asarray(m.sigma) ** 2
+    C = np.zeros((Jt, na, nf))
+    Pzz = np.zeros((Jt, nf, nf))
+    Pf = design.initial_covariance(lat0, h0, C0, e0, earth=earth)
+    # the truth's measurement of each joint source, per measurement: (d, na) maps and R
+    E = design.constant_map()
+    Mj = np.stack([design.noise_map(j, na) for j in range(J)]
+                  + [np.pad(np.eye(n), ((0, nf - n), (0, na - n))) for _ in ms]) if Jt else np.zeros((0, nf, na))
+    Mnav = np.zeros((nf, n))
+    Mnav[:n, :n] = np.eye(n)
+
+    n_out = len(out_idx)
+    S_out = np.zeros((n_out, nf, truth.n_params))
+    P_out = np.zeros((n_out, Jt, nf, nf))
+    Pd_out = np.zeros((n_out, nf, nf))
+
+    def record(k):
+        s = slot[k]
+        if s < 0:
+            return
+        S_out[s] = Mnav @ S + E - Z
+        MC = Mj @ C
+        P_out[s] = symmetric(Mj @ Pxx @ np.swapaxes(Mj, 1, 2) - MC - np.swapaxes(MC, 1, 2) + Pzz)
+        Pd_out[s] = Pf
+
+    def update(k):
+        nonlocal Z, Pxx, C, Pzz, Pf
+        for i, H_nav in due.get(k, ()):
+            m = ms[i]
+            d = m.dim
+            Hf = np.zeros((d, nf))
+            Hf[:, :n] = H_nav
+            Ra = np.diag(np.asarray(m.sigma_assumed) ** 2)
+            K, A, Pf = joseph_update(Pf, Hf, Ra)
+            Z = A @ Z + K @ (H_nav @ S)
+            Ha = np.zeros((Jt, d, na))
+            Ha[:J, :, :n] = H_nav
+            R = np.zeros((Jt, d, d))
+            if m.tau_s is None:
+                R[J + i] = np.diag(np.asarray(m.sigma) ** 2)
+            else:
+                Ha[J + i, :, n:n + d] = np.eye(d)
+            HC = Ha @ C  # (Jt, d, nf)
+            HP = Ha @ Pxx  # (Jt, d, na)
+            KHC_A = K @ HC @ A.T
+            Pzz = (A @ Pzz @ A.T + KHC_A + np.swapaxes(KHC_A, 1, 2)
+                   + K @ (HP @ np.swapaxes(Ha, 1, 2) + R) @ K.T)
+            C = C @ A.T + np.swapaxes(HP, 1, 2) @ K.T
+
+    update(0)
+    record(0)
+    Kn = len(grid) - 1
+    for c0 in range(0, Kn, _CHUNK_STEPS):
+        c1 = min(Kn, c0 + _CHUNK_STEPS)
+        t0, t1 = grid[c0:c1], grid[c0 + 1:c1 + 1]
+        dt = t1 - t0
+        F, GB, Gm = _step_averages(path, t0, t1, truth, baro, earth)
+        dm = van_loan(F, dt, B=np.broadcast_to(np.eye(n), F.shape))
+        Phi, D = dm.Phi, dm.Gamma @ GB
+        steps = np.arange(c1 - c0)
+        if J:
+            Phia, Qda, _ = _noise_augmented(noise, F, Gm, dt, steps)
+        else:
+            Phia, Qda = np.zeros((c1 - c0, 0, na, na)), np.zeros((c1 - c0, 0, na, na))
+        PhiM, QdM = _measurement_blocks(ms, dt, n, na)
+        Phia = np.concatenate([Phia, PhiM], axis=1)
+        Qda = np.concatenate([Qda, QdM], axis=1)
+        Phif, Qf = design.step_model(F, GB, Gm, dt)
+        for s in steps:
+            S = Phi[s] @ S + D[s]
+            Z = Phif[s] @ Z
+            A = Phia[s]
+            Pxx = A @ Pxx @ np.swapaxes(A, 1, 2) + Qda[s]
+            C = A @ C @ Phif[s].T
+            Pzz = Phif[s] @ Pzz @ Phif[s].T
+            Pf = propagate(Pf, Phif[s], Qf[s])
+            k = c0 + s + 1
+            update(k)
+            record(k)
+        if progress is not None:
+            progress(c1, Kn)
+    if not (np.all(np.isfinite(S_out)) and np.all(np.isfinite(P_out)) and np.all(np.isfinite(Pd_out))):
+        raise CovanaValueError(f"the aided covariance is not finite over {T:g} s at a {dt_s:g} s model step")
+    ref_out = path.evaluate(grid[out_idx])
+    H12 = output_map(ref_out, n, earth=earth)
+    extra = design.quantities()
+    H = np.zeros((n_out, len(QUANTITIES) + len(extra), nf))
+    H[:, :len(QUANTITIES), :n] = H12
+    for q, (_, row, scale) in enumerate(extra):
+        H[:, len(QUANTITIES) + q, row] = scale
+    states = INS_STATES + ((BARO_STATE,) if baro is not None else ()) + design.states[n:]
+    return AidedAnalysis(time_s=grid[out_idx], sources=AidedSources(truth, ms), S=S_out, P_noise=P_out, H=H,
+                         states=states, reference=ref_out,
+                         info={"n_steps": Kn, "dt_s": float(dt_s), "baro": baro,
+                               "unmodelled": design.unmodelled},
+                         quantities=QUANTITIES + tuple(q for q, _, _ in extra),
+                         P_design=Pd_out, design=design, aiding=aiding)

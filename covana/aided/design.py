@@ -1,0 +1,271 @@
+"""The Kalman filter's design model: its states, its assumed sensor, its Phi and Qd.
+
+The filter is an error-state Kalman filter (Maybeck 1979, ch. 6; Groves 2013,
+ch. 14).  Its state is the navigation error of eq. 21 (9 states, plus the baro
+loop's ``baro_ac``) and the sensor terms it estimates, z = [dx; b_est].  Its
+continuous model is
+
+    z-dot = F_f z + w_f,   F_f = [[F, G_est(t)], [0, F_bb]],
+
+with F the error model of eq. 21 along the reference, G_est the input of each
+estimated term (a random constant p enters as G b_p(t), a Gauss-Markov or random
+walk term through its channels' columns of G), F_bb = 0 for a random constant or
+random walk and -1/tau for a Gauss-Markov term.  Its process noise w_f holds
+the *assumed* white-noise terms (ARW, VRW, a white random drift, white baro
+noise) through G and the driving noise of the estimated random-walk and
+Gauss-Markov terms.  Everything the filter does not estimate and is not white
+(scale factors, misalignments, a bias instability, ...) is absent from its
+model: the true covariance of :mod:`covana.aided.closed_loop` counts it, the
+design covariance does not.
+
+Each step is discretized exactly (Van Loan) with F_f held at the step's
+midpoint and the input at its step average, as the truth's
+(:mod:`covana.lincov.propagate`), so that a design equal to the truth gives the
+truth's covariance to round-off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from covana.errors import CovanaValueError
+from covana.sensors.sources import DISPLAY_UNITS, SourceSet
+
+#: Display unit of an estimated noise-term state (its value is a rate or an acceleration).
+_NOISE_STATE_UNITS = {"gyro": ("deg/h", np.pi / 180 / 3600), "accel": ("ug", 9.80665e-6),
+                      "baro": ("m", 1.0)}
+
+
+@dataclass(frozen=True)
+class EstimatedTerm:
+    """One sensor term the filter estimates.
+
+    Attributes
+    ----------
+    name : str
+        The term (``gyro.bias``).
+    kind : str
+        ``"constant"`` (random-constant parameters) or ``"noise"`` (a random-walk or
+        Gauss-Markov source).
+    rows : tuple of int
+        Its rows in the filter state.
+    labels : tuple of str
+        Its states' names (``gyro.bias.x``).
+    params : tuple of int
+        For a constant: the truth's parameter indices, one per row.
+    noise : int
+        For a noise term: the index of the truth's noise source.
+    assumed_sigma : ndarray
+        Per row: the assumed 1-sigma of a constant, the steady-state 1-sigma of a
+        Gauss-Markov term, the driving density of a random walk (SI).
+    model : str
+        ``"random-constant"``, ``"random-walk"`` or ``"gauss-markov"``.
+    tau_s : float or None
+        The assumed correlation time of a Gauss-Markov term.
+    channels : tuple of int
+        For a noise term: its input channels (0-2 gyro, 3-5 accel, 6 baro).
+    unit : (str, float)
+        Display unit of its states and the SI size of one.
+    """
+
+    name: str
+    kind: str
+    rows: tuple
+    labels: tuple
+    params: tuple = ()
+    noise: int = -1
+    assumed_sigma: np.ndarray = None
+    model: str = "random-constant"
+    tau_s: float | None = None
+    channels: tuple = ()
+    unit: tuple = ("", 1.0)
+
+
+def _estimable(truth: SourceSet, assumed: SourceSet) -> list:
+    """The names the filter may estimate: random-constant groups with a non-zero truth or
+    assumed sigma, and noise terms with one random-walk or Gauss-Markov source."""
+    names = []
+    for p in truth.parameters + assumed.parameters:
+        if p.kind == "input" and p.sigma > 0 and p.source not in names:
+            names.append(p.source)
+    counts: dict[str, int] = {}
+    for src in truth.noise:
+        counts[src.source] = counts.get(src.source, 0) + 1
+    for src in truth.noise:
+        if src.model != "white" and counts[src.source] == 1 and src.source not in names:
+            names.append(src.source)
+    return names
+
+
+def assumed_sensor(truth_sensor, assumed: dict, *, source: str = "filter.assumed"):
+    """The filter's sensor: the truth's terms with the sensor-file keys of ``assumed``
+    (``{"gyro": {"bias": "2 deg/h"}}``) replaced."""
+    from covana.sensors.files import sensor_from_dict
+
+    if not assumed:
+        return truth_sensor
+    d = truth_sensor.to_dict()
+    for section, keys in assumed.items():
+        d[section] = {**d.get(section, {}), **keys}
+    d["name"] = f"{truth_sensor.name} (assumed)"
+    return sensor_from_dict(d, source=source)
+
+
+class FilterDesign:
+    """The filter's model along a trajectory.
+
+    Parameters
+    ----------
+    truth : SourceSet
+        The true sensor's sources (``include_zero=True``).
+    assumed : SourceSet
+        The assumed sensor's sources (the same terms, other values).
+    estimate : sequence of str
+        Terms to carry as states.
+    n_nav : int
+        9, or 10 with the baro loop.
+    where : str
+        The file and key naming ``estimate``, for messages.
+    """
+
+    def __init__(self, truth: SourceSet, assumed: SourceSet, estimate, n_nav: int, *,
+                 where: str = "filter.estimate"):
+        from covana.lincov.error_model import BARO_STATE, INS_STATES
+
+        self.truth, self.assumed, self.n_nav = truth, assumed, n_nav
+        valid = _estimable(truth, assumed)
+        by_label = {p.label: p for p in assumed.parameters}
+        terms = []
+        row = n_nav
+        for name in estimate:
+            if name not in valid:
+                multi = [s for s in truth.noise if s.source == name]
+                if multi and all(s.model != "white" for s in multi):
+                    why = (f"{name} is {len(multi)} Gauss-Markov processes per axis; estimate gyro.bias or a "
+                           f"gauss_markov term instead")
+                elif multi:
+                    why = f"{name} is white noise, which is process noise, not a state"
+                else:
+                    why = "the sensor (and filter.assumed) has no such term, or it is zero"
+                raise CovanaValueError(f"{where}: cannot estimate {name!r}: {why}; valid terms: "
+                                       f"{', '.join(valid) if valid else 'none'}")
+            idx = [k for k, p in enumerate(truth.parameters) if p.source == name and p.kind == "input"]
+            if idx:
+                labels = tuple(truth.parameters[k].label for k in idx)
+                sig = np.array([by_label[lb].sigma if lb in by_label else 0.0 for lb in labels])
+                if not np.any(sig > 0):
+                    raise CovanaValueError(f"{where}: {name} has an assumed 1-sigma of 0, so the filter could "
+                                           f"never estimate it; give its value in [filter.assumed]")
+                unit = DISPLAY_UNITS.get(name, ("SI", 1.0))
+                terms.append(EstimatedTerm(name, "constant", tuple(range(row, row + len(idx))), labels,
+                                           params=tuple(idx), assumed_sigma=sig, unit=unit))
+                row += len(idx)
+                continue
+            j = next(k for k, s in enumerate(truth.noise) if s.source == name)
+            src = truth.noise[j]
+            mine = [s for s in assumed.noise if s.source == name]
+            if len(mine) != 1 or mine[0].model == "white":
+                raise CovanaValueError(f"{where}: {name}: filter.assumed must keep it one random-walk or "
+                                       f"Gauss-Markov term to estimate it")
+            a = mine[0]
+            axes = tuple("h" if c == 6 else "xyz"[c % 3] for c in src.channels)
+            unit = _NOISE_STATE_UNITS[name.split(".")[0]]
+            terms.append(EstimatedTerm(name, "noise", tuple(range(row, row + len(axes))),
+                                       tuple(f"{name}.{ax}" for ax in axes), noise=j,
+                                       assumed_sigma=np.asarray(a.sigma, float), model=a.model,
+                                       tau_s=a.tau_s, channels=src.channels, unit=unit))
+            row += len(axes)
+        self.terms = tuple(terms)
+        self.n = row
+        self.states = INS_STATES + ((BARO_STATE,) if n_nav == 10 else ()) + tuple(
+            lb for t in terms for lb in t.labels)
+        estimated_noise = {t.name for t in terms if t.kind == "noise"}
+        #: the assumed white-noise sources: the filter's process noise
+        self.white = tuple(s for s in assumed.noise if s.model == "white")
+        #: assumed non-white sources it neither estimates nor models
+        self.unmodelled = tuple(s.source for s in assumed.noise if s.model != "white"
+                                and s.source not in estimated_noise)
+
+    # -- initial covariance ----------------------------------------------------------
+    def initial_covariance(self, lat_rad, h_m, C_nb, euler_rad, *, earth) -> np.ndarray:
+        """The filter's P(0): the assumed initial errors and the estimated terms' prior."""
+        n = self.n
+        P0 = np.zeros((n, n))
+        X0 = self.assumed.initial_state(lat_rad, h_m, C_nb, euler_rad, self.n_nav, earth=earth)
+        sig = self.assumed.sigma
+        P0[:self.n_nav, :self.n_nav] = (X0 * sig**2) @ X0.T
+        for t in self.terms:
+            r = list(t.rows)
+            if t.model in ("random-constant", "gauss-markov"):
+                P0[r, r] = t.assumed_sigma**2
+        return P0
+
+    # -- the truth's meaning of the filter state ------------------------------------------
+    def constant_map(self) -> np.ndarray:
+        """E (n_f, P): the truth's value of each estimated constant, per unit parameter."""
+        E = np.zeros((self.n, self.truth.n_params))
+        for t in self.terms:
+            if t.kind == "constant":
+                E[list(t.rows), list(t.params)] = 1.0
+        return E
+
+    def noise_map(self, j: int, n_aug: int) -> np.ndarray:
+        """M_j (n_f, n_aug): the filter state's truth in truth noise source j's augmented state
+        [dx; its shaping states] (zero-padded to ``n_aug``)."""
+        M = np.zeros((self.n, n_aug))
+        M[:self.n_nav, :self.n_nav] = np.eye(self.n_nav)
+        for t in self.terms:
+            if t.kind == "noise" and t.noise == j:
+                M[list(t.rows), self.n_nav + np.arange(len(t.rows))] = 1.0
+        return M
+
+    # -- discrete model ------------------------------------------------------------------
+    def step_model(self, F, GB, Gm, dt):
+        """Phi_f and Qd_f of each step, shape (K, n_f, n_f) each.
+
+        ``F`` (K, n, n), ``GB`` (K, n, P) the step-average input of every truth
+        parameter (in parameter order), ``Gm`` (K, n, 7) the step-average G, ``dt`` (K,).
+        """
+        from covana.lincov.discretize import van_loan
+
+        K, nn = F.shape[0], self.n_nav
+        Ff = np.zeros((K, self.n, self.n))
+        Qc = np.zeros((K, self.n, self.n))
+        Ff[:, :nn, :nn] = F
+        for src in self.white:
+            Gj = Gm[:, :, list(src.channels)]
+            Qc[:, :nn, :nn] += np.einsum("knr,r,kmr->knm", Gj, src.q, Gj)
+        for t in self.terms:
+            r = list(t.rows)
+            if t.kind == "constant":
+                Ff[:, :nn, r] = GB[:, :, list(t.params)]
+                continue
+            Ff[:, :nn, r] = Gm[:, :, list(t.channels)]
+            if t.model == "gauss-markov":
+                Ff[:, r, r] = -1.0 / t.tau_s
+                Qc[:, r, r] = 2.0 * t.assumed_sigma**2 / t.tau_s
+            else:
+                Qc[:, r, r] = t.assumed_sigma**2
+        d = van_loan(Ff, dt, Qc=Qc)
+        return d.Phi, 0.5 * (d.Qd + np.swapaxes(d.Qd, 1, 2))
+
+    def quantities(self):
+        """(name, row, 1 / unit) of each estimated state's output quantity:
+        ``gyro.bias.x_deg_per_h`` in deg/h, ``accel.bias.x_ug`` in ug, ..."""
+        out = []
+        for t in self.terms:
+            unit, size = t.unit
+            suffix = unit.replace("/", "_per_").replace("^", "").replace(" ", "")
+            for r, lb in zip(t.rows, t.labels):
+                out.append((f"{lb}_{suffix}", r, 1.0 / size))
+        return out
+
+
+def check_rates(aiding, dt_s: float, *, name: str = "dt_s") -> None:
+    """Refuse a measurement rate above the model's, 1 / dt_s."""
+    for m in aiding.measurements:
+        if m.schedule.rate_hz is not None and m.schedule.rate_hz * dt_s > 1.0 + 1e-9:
+            raise CovanaValueError(f"{m.where}: rate {m.schedule.rate_hz:g} Hz is above the model's "
+                                   f"1 / {name} = {1.0 / dt_s:g} Hz; lower the rate or the model step")

@@ -1,0 +1,159 @@
+"""The measurement base class and its schedule.
+
+A measurement of the navigation error state dx at time t_k is
+
+    z_k = H(t_k) dx(t_k) + v_k,
+
+with v_k the aid's error: white with 1-sigma ``sigma`` per axis, or, where the type
+allows it, a first-order Gauss-Markov sequence with steady-state 1-sigma ``sigma``
+and correlation time ``tau`` (sampled from its continuous process, so exactly
+correlated between samples).  The filter assumes white noise of ``sigma_assumed``
+(default ``sigma``): assuming a correlated error white is a classic cause of
+filter optimism (Gelb 1974, sec. 7.2; Maybeck 1979, sec. 6.8).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from covana.errors import CovanaValueError
+
+#: Times closer than this (s) count as equal (round-off of k / rate).
+TIME_TOL_S = 1e-9
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """When a measurement is made.
+
+    Attributes
+    ----------
+    rate_hz : float or None
+        Periodic measurements at t = k / rate_hz, k = 1, 2, ..., up to the end of
+        the path.
+    times_s : tuple of float or None
+        Explicit times instead (a position fix).
+    during : tuple of (float, float) or None
+        Closed intervals [a, b] (s) the measurement is limited to (default: the
+        whole path).
+    outages : tuple of (float, float)
+        Intervals (a, b] (s) without the measurement: the last one before an outage
+        is at or before a, the sigma at b is the drift after b - a seconds without it.
+    """
+
+    rate_hz: float | None = None
+    times_s: tuple | None = None
+    during: tuple | None = None
+    outages: tuple = ()
+
+    def times(self, duration_s: float, *, where: str = "measurement") -> np.ndarray:
+        """The measurement times within [0, duration_s] (s), sorted.
+
+        Raises CovanaValueError naming ``where`` when an interval or a listed time
+        lies outside the path.
+        """
+        T = float(duration_s)
+        for key, intervals in (("during", self.during or ()), ("outages", self.outages)):
+            for a, b in intervals:
+                if a < -TIME_TOL_S or b > T * (1 + 1e-12) + TIME_TOL_S:
+                    raise CovanaValueError(f"{where}.{key}: expected intervals within the path's 0..{T:g} s, "
+                                           f"found [{a:g}, {b:g}] s")
+        if self.times_s is not None:
+            t = np.asarray(self.times_s, dtype=float)
+            if t.size and (t.min() < 0.0 or t.max() > T * (1 + 1e-12) + TIME_TOL_S):
+                raise CovanaValueError(f"{where}.times: expected times within the path's 0..{T:g} s, "
+                                       f"found {t.min():g}..{t.max():g} s")
+        else:
+            k = np.arange(1, int(np.floor(T * self.rate_hz + 1e-6)) + 1)
+            t = k / self.rate_hz
+            t = t[t <= T * (1 + 1e-12) + TIME_TOL_S]
+        keep = np.ones(t.size, dtype=bool)
+        if self.during is not None:
+            keep &= np.any([(t >= a - TIME_TOL_S) & (t <= b + TIME_TOL_S) for a, b in self.during], axis=0)
+        for a, b in self.outages:
+            keep &= ~((t > a + TIME_TOL_S) & (t <= b + TIME_TOL_S))
+        return np.unique(np.minimum(t[keep], T))
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One aiding measurement: a type (the subclass), its noise and its schedule.
+
+    Attributes
+    ----------
+    label : str
+        Its name in budgets (``gnss_position``; a second one of the same type gets
+        ``gnss_position[1]``); its noise is the error source ``aiding.<label>``.
+    sigma : ndarray (dim,)
+        True 1-sigma of the aid's error per axis (SI).
+    sigma_assumed : ndarray (dim,)
+        The 1-sigma the filter assumes (white).
+    schedule : Schedule
+    tau_s : float or None
+        Correlation time of a Gauss-Markov error in the truth (None: white).
+    where : str
+        Where it was defined, for messages (``gnss.toml: measurement[0]``).
+    """
+
+    #: The aiding file's ``type``.
+    TYPE: ClassVar[str] = ""
+    #: Axis labels, one per row of H.
+    AXES: ClassVar[tuple] = ()
+    #: The unit of sigma in files and tables (covana spelling).
+    UNIT: ClassVar[str] = ""
+    #: What the aid measures, for the docs.
+    WHAT: ClassVar[str] = ""
+    #: May the truth's error be Gauss-Markov (``tau``)?
+    CORRELATED: ClassVar[bool] = False
+
+    label: str
+    sigma: np.ndarray
+    sigma_assumed: np.ndarray
+    schedule: Schedule
+    tau_s: float | None = None
+    where: str = "measurement"
+
+    @classmethod
+    def dim_of(cls) -> int:
+        """Rows of H (the measurement's dimension)."""
+        return len(cls.AXES)
+
+    @property
+    def dim(self) -> int:
+        return len(self.AXES)
+
+    @property
+    def source(self) -> str:
+        """The error-source name of its noise in budgets."""
+        return f"aiding.{self.label}"
+
+    @property
+    def max_rate_hz(self) -> float:
+        """Its highest rate (Hz): the rate, or the densest explicit times."""
+        if self.schedule.rate_hz is not None:
+            return float(self.schedule.rate_hz)
+        t = np.asarray(self.schedule.times_s, dtype=float)
+        d = np.diff(np.unique(t))
+        return float(1.0 / d.min()) if d.size else 0.0
+
+    def H(self, ref, n_states: int, *, earth) -> np.ndarray:
+        """H on the navigation error state at the reference samples, shape (T, dim, n_states)."""
+        raise NotImplementedError
+
+    def check_path(self, path, times_s: np.ndarray) -> None:
+        """Refuse a schedule the path does not allow (a ZUPT while moving); default: any."""
+        return None
+
+
+def nav_rows(ref, n_states: int, rows, *, earth) -> np.ndarray:
+    """Rows of the output map (:func:`covana.lincov.propagate.output_map`), SI: position
+    rows in m, velocity in m/s, attitude rows in rad."""
+    from covana.lincov.propagate import output_map
+    from covana.units import ARCSEC
+
+    H = output_map(ref, n_states, earth=earth)[:, list(rows)]
+    scale = np.array([ARCSEC if r >= 6 else 1.0 for r in rows])
+    return H * scale[None, :, None]
