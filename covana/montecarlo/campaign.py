@@ -514,20 +514,22 @@ def _ignore_sigint():  # worker processes: an interrupt is the parent's to handl
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _run_local(args, store, groups, nw):
-    """The groups in this process (nw = 1) or in nw local processes, stored as they finish.
+def _run_local(args, store, groups, nw, *, runner=None):
+    """The groups in this process (nw = 1) or in nw local processes, stored as they finish
+    (``runner``: the worker function, default :func:`run_chunks`).
 
     On an interrupt or an error the pending groups are cancelled and the worker
     processes ended (the finished groups are stored: checkpointed)."""
+    runner = run_chunks if runner is None else runner
     if nw <= 1:
         for g in groups:
-            store(g, run_chunks(*args(g)))
+            store(g, runner(*args(g)))
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     ex = ProcessPoolExecutor(max_workers=min(nw, len(groups)), initializer=_ignore_sigint)
     try:
-        futs = {ex.submit(run_chunks, *args(g)): g for g in groups}
+        futs = {ex.submit(runner, *args(g)): g for g in groups}
         for f in as_completed(futs):
             store(futs[f], f.result())
     except BaseException:

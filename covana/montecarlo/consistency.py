@@ -80,7 +80,10 @@ def compare(result: MonteCarloResult, analysis, *, confidence: float = DEFAULT_C
     lo_chi, hi_chi = stats.chi2.ppf([alpha / 2, 1 - alpha / 2], N - 1)
     z = stats.norm.ppf(1 - alpha / 2)
     rows = []
-    for qi, q in enumerate(QUANTITIES):
+    names = getattr(analysis, "quantities", QUANTITIES)  # an aided analysis adds its sensor terms
+    for qi, q in enumerate(names):
+        if q not in result.errors:
+            continue
         e = result.errors[q]
         for t in range(len(result.time_s)):
             sig_p = float(np.sqrt(max(Y[t, qi, qi], 0.0))) if np.isfinite(Y[t, qi, qi]) else np.nan

@@ -1,0 +1,355 @@
+"""Monte Carlo of an aided navigator: the nonlinear navigator with the EKF in the loop.
+
+Per realisation, as in :mod:`covana.montecarlo.campaign` (the same chunks, seeds and
+draws of the sensor errors, so the same seed corrupts the IMU identically): the
+true trajectory, the corrupted IMU and the corrupted initial state.  Then, in
+segments between the filter's steps, the measurement times and the output times:
+
+1. the IMU increments of the segment are compensated by the filter's current
+   estimates of the sensor terms (:meth:`~covana.montecarlo.ekf.AidedEkf.compensate`)
+   and integrated by :func:`covana.nav.strapdown.navigate` from the current
+   (corrected) state;
+2. the filter's covariance is propagated over the segment with Phi_f, Qd_f of
+   its design model evaluated at the navigator's own midpoint state;
+3. at a measurement time the measurement is simulated from the *true*
+   trajectory with sampled noise (white, or Gauss-Markov sampled exactly at the
+   measurement's own times), the residual (computed minus measured) updates the
+   filter and the estimate is fed back;
+4. at an output time (after the update there) the estimation error is recorded:
+   the navigation errors in the quantities of ``covana response`` and, per
+   estimated sensor term, its true value minus its compensation (the
+   quantities of :meth:`covana.aided.design.FilterDesign.quantities`).
+
+The measurement noise of chunk c draws from its own generator, a child of the
+chunk's seed sequence (``spawn_key + (2**30,)``), so it does not depend on how
+chunks are grouped or on the sensor's draws.
+
+The result is a :class:`~covana.montecarlo.campaign.MonteCarloResult`;
+:func:`validate_aided` compares it with :func:`covana.aided.closed_loop.analyse_aided`
+(the *true* covariance of the estimation error) with
+:func:`covana.montecarlo.consistency.compare`, as ``covana validate`` does for
+free inertial.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from covana.errors import CovanaValueError
+from covana.lincov.propagate import QUANTITIES
+from covana.montecarlo import campaign as _cp
+from covana.montecarlo.campaign import CHUNK_RUNS, Campaign, MonteCarloResult
+
+#: Largest filter step (s) by default: a moving vehicle's model holds F at most 1 s.
+DEFAULT_FILTER_STEP_S = 1.0
+#: The spawn-key suffix of the measurement-noise generator of a chunk.
+_NOISE_KEY = 1 << 30
+
+
+@dataclass(frozen=True, eq=False)
+class AidedCampaign:
+    """What to simulate, picklable: the free-inertial campaign, the aiding and the
+    filter's step (s; its covariance is propagated over steps of at most this)."""
+
+    campaign: Campaign
+    aiding: object
+    dt_filter_s: float
+
+
+def _design(ac: AidedCampaign, path):
+    """The truth's SourceSet (include_zero, the filter's parameter order), the design and n."""
+    from covana.aided.design import FilterDesign, assumed_sensor
+    from covana.sensors.catalogue import load_sensor
+    from covana.sensors.sources import SourceSet
+
+    sensor = load_sensor(ac.campaign.sensor)
+    truth = SourceSet(sensor, include_zero=True)
+    spec = ac.aiding.filter
+    assumed = SourceSet(assumed_sensor(sensor, spec.assumed, source=f"{ac.aiding.source}: filter.assumed"),
+                        include_zero=True)
+    n = 9 if ac.campaign.baro_tau_s is None else 10
+    return truth, FilterDesign(truth, assumed, spec.estimate, n,
+                               where=f"{ac.aiding.source}: filter.estimate"), n
+
+
+def _measurement_plan(ac: AidedCampaign, path, K: int, rate: float):
+    """Per measurement: its IMU sample indices within [0, K] (on the IMU grid)."""
+    from covana.montecarlo.ekf import measurement_rows
+
+    out = []
+    for m in ac.aiding.measurements:
+        measurement_rows(m)
+        t = m.schedule.times(path.duration_s, where=m.where)
+        m.check_path(path, t)
+        k = np.rint(t * rate)
+        if np.any(np.abs(k / rate - t) > 1e-9):
+            raise CovanaValueError(f"{m.where}: its times are not on the {rate:g} Hz IMU grid; choose a rate "
+                                   f"that is a multiple of the measurement rate")
+        out.append(k[k <= K].astype(np.int64))
+    return out
+
+
+def _sample_measurement_noise(ac: AidedCampaign, seed_seq, n_runs: int, plan, dt: float):
+    """Per measurement: its errors (T_m, n_runs, d), from the chunk's own noise generator."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed_seq.entropy,
+                                                       spawn_key=tuple(seed_seq.spawn_key) + (_NOISE_KEY,)))
+    out = []
+    for m, k in zip(ac.aiding.measurements, plan):
+        sig = np.asarray(m.sigma, float)
+        w = rng.standard_normal((len(k), n_runs, m.dim)) * sig
+        if m.tau_s is not None and len(k):
+            # exact first-order Gauss-Markov at the measurement's own times, stationary start
+            a = np.exp(-np.diff(k * dt) / m.tau_s)
+            v = np.empty_like(w)
+            v[0] = w[0]
+            for j in range(1, len(k)):
+                v[j] = a[j - 1] * v[j - 1] + np.sqrt(1.0 - a[j - 1] ** 2) * w[j]
+            w = v
+        out.append(w)
+    return out
+
+
+def _errors_now(state, path, t: float):
+    """Navigation errors (N, 12) in the quantities' units (arcsec for angles) at time t."""
+    from covana.montecarlo.corrupt import navigation_errors
+    from covana.nav.state import NavHistory
+
+    hist = NavHistory(time_s=np.array([t]), lat_rad=state.lat_rad[None], lon_rad=state.lon_rad[None],
+                      h_m=state.h_m[None], v_n=state.v_n[None], q_nb=state.q_nb[None], a_c=state.a_c[None])
+    e = navigation_errors(hist, path.evaluate(np.array([t])))
+    return np.stack([e[q][0] for q in QUANTITIES], axis=-1)
+
+
+def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes) -> list:
+    """Simulate several chunks of aided runs, navigated and filtered together.
+
+    Returns
+    -------
+    list of dict
+        Per chunk: ``time_s`` and, per quantity (QUANTITIES and the estimated sensor
+        terms'), an array (T, n_runs) of estimation errors at the output times,
+        after the update at an update time; ``"updates"`` the number of
+        measurement updates made.
+    """
+    from covana.montecarlo.corrupt import initial_state
+    from covana.montecarlo.ekf import AidedEkf, measurement_rows, nav_reference
+    from covana.nav.strapdown import navigate
+    from covana.units import ARCSEC
+
+    c = ac.campaign
+    st = _cp._setup(c)
+    g = _cp._grid(c)
+    path = st.path
+    K, B = st.imu.dtheta_b.shape[0], int(sum(sizes))
+    dt, rate = st.imu.dt_s, c.rate_hz
+    edges = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+    dtheta, dv = np.empty((K, B, 3)), np.empty((K, B, 3))
+    h_baro = None if st.baro is None else np.empty((K + 1, B))
+    values = np.concatenate([
+        _cp._sample_chunk(c, s, n, dtheta[:, a:b], dv[:, a:b], None if h_baro is None else h_baro[:, a:b])
+        for s, n, a, b in zip(seed_seqs, sizes, edges[:-1], edges[1:])])
+    ref0 = path.evaluate(np.array([0.0]))
+    state = initial_state(ref0, st.sources, values)
+    truth, design, n = _design(ac, path)
+    # the truth's values in the filter's parameter order
+    by_label = {p.label: i for i, p in enumerate(st.sources.parameters)}
+    values_iz = np.zeros((B, truth.n_params))
+    for j, p in enumerate(truth.parameters):
+        if p.label in by_label:
+            values_iz[:, j] = values[:, by_label[p.label]]
+    P0 = design.initial_covariance(float(ref0.lat_rad[0]), float(ref0.h_m[0]), ref0.C_nb[0], ref0.euler_rad[0],
+                                   earth=_earth())
+    ekf = AidedEkf(design, P0, B, baro=st.baro)
+    ms = ac.aiding.measurements
+    plan = _measurement_plan(ac, path, K, rate)
+    noise = [np.concatenate(parts, axis=1) for parts in zip(*[
+        _sample_measurement_noise(ac, s, nr, plan, dt) for s, nr in zip(seed_seqs, sizes)])] if ms else []
+    rows = [measurement_rows(m) for m in ms]
+    R = [np.diag(np.asarray(m.sigma_assumed, float) ** 2) for m in ms]
+    due: dict[int, list] = {}
+    for i, k in enumerate(plan):
+        for j, kk in enumerate(k):
+            due.setdefault(int(kk), []).append((i, j))
+    out_k = g.k
+    slot = {int(k): s for s, k in enumerate(out_k)}
+    step = max(1, int(round(ac.dt_filter_s * rate)))
+    bounds = np.unique(np.concatenate([[0, K], np.arange(0, K, step), out_k, *plan]).astype(np.int64))
+    extra = design.quantities()
+    col = {int(r): i for i, r in enumerate(ekf.rows)}
+    names = list(QUANTITIES) + [q for q, _, _ in extra]
+    rec = {q: np.empty((len(out_k), B)) for q in names}
+
+    def at(k, state):
+        t = k * dt
+        for i, j in due.get(k, ()):
+            r, sign = rows[i]
+            e = _errors_now(state, path, t)[:, list(r)]
+            e = e * np.array([ARCSEC if q >= 6 else 1.0 for q in r])
+            z = sign * e - noise[i][j]
+            H = ms[i].H(nav_reference(state), n, earth=_earth())
+            state = ekf.feedback(state, ekf.update(H, z, R[i]))
+        if k in slot:
+            s = slot[k]
+            e = _errors_now(state, path, t)
+            for qi, q in enumerate(QUANTITIES):
+                rec[q][s] = e[:, qi]
+            for q, row, scale in extra:
+                ci = col[row]
+                rec[q][s] = (values_iz[:, ekf.params[ci]] - ekf.comp[:, ci]) * scale
+        return state
+
+    state = at(0, state)
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        a, b = int(a), int(b)
+        dth_c, dv_c = ekf.compensate(dtheta[a:b], dv[a:b], dt)
+        hist = navigate(state, dth_c, dv_c, dt, t0_s=a * dt, baro=st.baro,
+                        h_baro_m=None if h_baro is None else h_baro[a:b + 1])
+        m = b - a
+        j = m // 2
+        if m % 2 == 0:  # the midpoint is a sample: the increments either side of it
+            dth_m, dv_m = 0.5 * (dth_c[j - 1] + dth_c[j]), 0.5 * (dv_c[j - 1] + dv_c[j])
+            mid = hist.state(j)
+        else:  # the midpoint is inside step j: its increment, and the state half-way
+            dth_m, dv_m = dth_c[j], dv_c[j]
+            mid = hist.state(j)  # half a step early (dt / 2 of an IMU step)
+        ekf.propagate(mid, dth_m, dv_m, dt, m * dt)
+        state = at(b, hist.state(-1))
+    del dtheta, dv, h_baro
+    res = []
+    for i in range(len(sizes)):
+        r = {"time_s": np.asarray(c.times_s), "updates": ekf.updates}
+        for q in names:
+            r[q] = np.array(rec[q][:, edges[i]:edges[i + 1]])
+        res.append(r)
+    return res
+
+
+def _earth():
+    from covana.nav.earth import WGS84
+
+    return WGS84
+
+
+def run_aided_campaign(scenario, sensor, aiding, times_s, runs: int, *, seed: int = 0, rate_hz: float = 50.0,
+                       workers: int | None = None, dt_filter_s: float | None = None,
+                       baro_tau_s: float | None = 100.0, duration_s: float | None = None,
+                       progress=None) -> MonteCarloResult:
+    """Run a Monte Carlo campaign of the aided navigator (the EKF in the loop).
+
+    Parameters
+    ----------
+    scenario : str
+        Built-in scenario name or path file (as :class:`Campaign`).
+    sensor : str or SensorModel
+        The true sensor.
+    aiding : Aiding or path-like
+        The aiding file (:func:`covana.aided.aiding.load_aiding`).
+    times_s : sequence of float
+        Output times, on the IMU grid; the path is integrated to the last one.  At a
+        measurement time the error is the one after the update.
+    runs : int
+        Realisations (at least 2).
+    seed : int
+        Root seed: chunk c draws from ``SeedSequence(seed).spawn(n_chunks)[c]`` as in
+        :func:`covana.montecarlo.campaign.run_campaign`.
+    rate_hz : float
+        IMU rate of the simulation (a multiple of every measurement rate).
+    workers : int, optional
+        Local processes (default: the CPUs, at most the chunks); 1 runs here.
+    dt_filter_s : float, optional
+        The filter's covariance step (s); default min(1 s, 1 / the highest
+        measurement rate).  Give :func:`validate_aided` the same (it passes it to
+        ``analyse_aided`` as ``dt_s``).
+    baro_tau_s : float or None
+        The baro loop's time constant (as :class:`Campaign`).
+    duration_s : float, optional
+        Truncate or extend the scenario (as :class:`Campaign`); the measurement
+        schedules are those of the path of this duration.
+    progress : callable, optional
+        ``progress(runs_done, runs)``.
+
+    Returns
+    -------
+    MonteCarloResult
+        ``errors`` holds QUANTITIES and the estimated sensor terms' quantities;
+        ``campaign`` is the free-inertial :class:`Campaign` of the same case;
+        ``info["aiding"]`` the Aiding, ``info["dt_filter_s"]``, ``info["updates"]``.
+    """
+    from covana.aided.aiding import load_aiding
+
+    _cp._check_int("runs", runs, 2, "at least 2 runs")
+    _cp._check_int("seed", seed, 0, "a non-negative integer")
+    if workers is not None:
+        _cp._check_int("workers", workers, 1, "a positive number of processes")
+    aiding = load_aiding(aiding)
+    if dt_filter_s is None:
+        dt_filter_s = min(DEFAULT_FILTER_STEP_S, 1.0 / aiding.max_rate_hz) if aiding.max_rate_hz > 0 \
+            else DEFAULT_FILTER_STEP_S
+    if not (np.isfinite(dt_filter_s) and dt_filter_s > 0):
+        raise CovanaValueError(f"dt_filter_s: expected a step > 0 s, found {dt_filter_s!r}")
+    c = Campaign(scenario, sensor, tuple(np.atleast_1d(times_s)), rate_hz=rate_hz, baro_tau_s=baro_tau_s,
+                 duration_s=duration_s)
+    g = _cp._grid(c)
+    _cp._check_on_grid(c, g)
+    ac = AidedCampaign(c, aiding, float(dt_filter_s))
+    _design(ac, g.path)  # refuse a bad filter before any worker starts
+    plan = _measurement_plan(ac, g.path, int(g.steps), rate_hz)
+    n_runs = int(runs)
+    sizes = _cp._chunks(n_runs)
+    seeds = np.random.SeedSequence(seed).spawn(len(sizes))
+    nw = min(len(sizes), workers or os.cpu_count() or 1)
+    results = [None] * len(sizes)
+    done = [0]
+
+    def args(group):
+        return ac, [seeds[i] for i in group], [sizes[i] for i in group]
+
+    def store(group, out):
+        for i, r in zip(group, out):
+            results[i] = r
+        done[0] += sum(sizes[i] for i in group)
+        if callable(progress):
+            progress(done[0], n_runs)
+
+    _cp._run_local(args, store, _cp._groups(range(len(sizes)), nw), nw, runner=run_aided_chunks)
+    names = [q for q in results[0] if q not in ("time_s", "updates")]
+    errors = {q: np.concatenate([r[q] for r in results], axis=1) for q in names}
+    info = {"chunks": len(sizes), "chunk_runs": CHUNK_RUNS, "aiding": aiding, "dt_filter_s": float(dt_filter_s),
+            "updates": int(results[0]["updates"]), "measurements": int(sum(len(k) for k in plan)),
+            "workers": nw}
+    return MonteCarloResult(time_s=np.asarray(c.times_s), errors=errors, seed=seed, campaign=c, info=info)
+
+
+def aided_analysis(result: MonteCarloResult, *, dt_s: float | None = None):
+    """The :func:`covana.aided.closed_loop.analyse_aided` of the result's case at its times
+    and filter step (the true and design covariance)."""
+    from covana.aided.closed_loop import analyse_aided
+    from covana.nav.strapdown import BaroLoop
+    from covana.sensors.catalogue import load_sensor
+
+    c = result.campaign
+    path = _cp._grid(c).path
+    baro = None if c.baro_tau_s is None else BaroLoop.at_path_start(path, c.baro_tau_s)
+    return analyse_aided(path, load_sensor(c.sensor), result.info["aiding"], times_s=result.time_s,
+                         dt_s=result.info["dt_filter_s"] if dt_s is None else dt_s, baro=baro)
+
+
+def validate_aided(result: MonteCarloResult, analysis=None, *, design: bool = False, confidence=None):
+    """:func:`covana.montecarlo.consistency.compare` of an aided Monte Carlo against the
+    analysis' true covariance (``design=True``: against the filter's own, design,
+    covariance instead)."""
+    from covana.montecarlo.consistency import DEFAULT_CONFIDENCE, compare
+
+    a = aided_analysis(result) if analysis is None else analysis
+    if design:
+        from dataclasses import replace
+
+        n_out, nf = a.P_design.shape[0], a.P_design.shape[1]
+        a = replace(a, S=np.zeros((n_out, nf, a.S.shape[2])), P_noise=a.P_design[:, None])
+    return compare(result, a, confidence=DEFAULT_CONFIDENCE if confidence is None else confidence)
+
+
+__all__ = ["AidedCampaign", "aided_analysis", "run_aided_campaign", "run_aided_chunks", "validate_aided"]

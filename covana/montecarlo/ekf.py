@@ -1,0 +1,201 @@
+"""The error-state extended Kalman filter in the Monte Carlo loop, with feedback.
+
+This is the filter of :mod:`covana.aided.design` run as a real aided navigator
+runs it, for N realisations at once along a batch axis:
+
+* its model (states, assumed sensor, process noise, P(0)) is the
+  :class:`~covana.aided.design.FilterDesign` of the aiding file;
+* its Phi_f and Qd_f are computed *online*, step by step, along the computed
+  (navigated) trajectory of each realisation: F and G from the navigator's own
+  latitude, height, velocity and attitude at the step's midpoint, and its
+  compensated specific force and rate (:meth:`AidedEkf.propagate`);
+* at a measurement it forms the gain from its own covariance (Joseph form,
+  batched over the realisations), estimates the error state from the innovation
+  and feeds it back (:meth:`AidedEkf.feedback`): the navigation solution is
+  corrected and the estimated sensor terms are added to the IMU compensation
+  (:meth:`AidedEkf.compensate` subtracts them from every later increment); the
+  error state is then zero again, so the innovation of the next measurement is
+  the measurement residual itself.
+
+Sign conventions (covana's, :mod:`covana.lincov.error_model`): every error is
+computed minus true.  The attitude error is the phi-angle of
+``C_nb_computed = (I - [phi x]) C_nb_true``, so the true attitude is
+``exp([phi x]) C_nb_computed`` and the correction is the left (navigation-frame)
+quaternion product ``q <- q(phi_hat) * q``.  Velocity, latitude, longitude,
+height and the baro loop's ``a_c`` are corrected by subtracting their estimated
+errors.  A sensor-term state is the residual error of the compensated IMU, true
+term minus compensation; its estimate is added to the compensation.
+
+Only random-constant sensor terms (``gyro.bias``, ``accel.bias``, a scale factor,
+a misalignment, ...) may be estimated here; an estimated random-walk or
+Gauss-Markov term is refused with a clear message (not yet simulated).
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from covana.errors import CovanaValueError
+from covana.nav import frames
+from covana.nav.earth import WGS84
+from covana.nav.state import NavState
+
+
+def batched_joseph(P, H, R):
+    """Joseph-form update of N covariances at once.
+
+    Parameters
+    ----------
+    P : ndarray (N, n, n)
+    H : ndarray (N, d, n)
+    R : ndarray (d, d)
+
+    Returns
+    -------
+    K : ndarray (N, n, d)
+    P_plus : ndarray (N, n, n)
+        ``(I - K H) P (I - K H)^T + K R K^T``, symmetrized.
+    """
+    PHt = P @ np.swapaxes(H, 1, 2)
+    S = H @ PHt + R[None]
+    S = 0.5 * (S + np.swapaxes(S, 1, 2))
+    K = np.swapaxes(np.linalg.solve(S, np.swapaxes(PHt, 1, 2)), 1, 2)
+    A = np.eye(P.shape[1])[None] - K @ H
+    Pp = A @ P @ np.swapaxes(A, 1, 2) + K @ R[None] @ np.swapaxes(K, 1, 2)
+    return K, 0.5 * (Pp + np.swapaxes(Pp, 1, 2))
+
+
+def nav_reference(state: NavState):
+    """A trajectory-like view of N navigation states (one "time" per realisation), for
+    :func:`covana.lincov.propagate.output_map` and the measurements' ``H``."""
+    return SimpleNamespace(time_s=np.zeros(state.n), lat_rad=state.lat_rad, lon_rad=state.lon_rad,
+                           h_m=state.h_m, v_n=state.v_n, C_nb=state.C_nb, euler_rad=state.euler_rad)
+
+
+class AidedEkf:
+    """The filter of N realisations: its covariance, its compensation, its feedback.
+
+    Parameters
+    ----------
+    design : FilterDesign
+        The filter's model (:class:`covana.aided.design.FilterDesign`), built on the
+        true sensor's ``SourceSet(include_zero=True)``.
+    P0 : ndarray (n_f, n_f)
+        The filter's initial covariance (``design.initial_covariance``).
+    n_runs : int
+    baro : BaroLoop or None
+        The navigator's loop (its gains enter F and G).
+    earth : Ellipsoid
+    """
+
+    def __init__(self, design, P0, n_runs: int, *, baro=None, earth=WGS84):
+        for t in design.terms:
+            if t.kind != "constant":
+                raise CovanaValueError(
+                    f"filter.estimate: the Monte Carlo filter estimates random-constant terms only; "
+                    f"{t.name} is a {t.model} term (not yet simulated); estimate gyro.bias, accel.bias, "
+                    f"scale factors or misalignments")
+        self.design, self.baro, self.earth = design, baro, earth
+        self.n_nav, self.n = design.n_nav, design.n
+        self.N = int(n_runs)
+        self.P = np.broadcast_to(np.asarray(P0, float), (self.N, self.n, self.n)).copy()
+        #: truth parameter index and filter row of every estimated constant
+        self.params = np.array([p for t in design.terms for p in t.params], dtype=int)
+        self.rows = np.array([r for t in design.terms for r in t.rows], dtype=int)
+        #: the compensation of each estimated constant (N, n_est), SI
+        self.comp = np.zeros((self.N, len(self.params)))
+        self.updates = 0
+
+    # -- the IMU compensation ------------------------------------------------------------
+    def _coupling(self, dtheta, dv, dt):
+        """b_p(t) of the estimated constants at the measured signals, (..., 6, n_est)."""
+        B = self.design.truth.coupling(dtheta / dt, dv / dt)
+        return B[..., :6, :][..., self.params]
+
+    def compensate(self, dtheta, dv, dt: float):
+        """The increments (m, N, 3) with the estimated sensor terms removed: over each
+        step, ``int b_p(t) dt c_p`` at the measured rate and specific force (the
+        products of the interval averages), as a real navigator applies its
+        calibration."""
+        if not self.params.size:
+            return dtheta, dv
+        B = self._coupling(dtheta, dv, dt)  # (m, N, 6, n_est)
+        d = np.einsum("knce,ne->knc", B, self.comp) * dt
+        return dtheta - d[..., :3], dv - d[..., 3:]
+
+    # -- propagation ------------------------------------------------------------------------
+    def propagate(self, mid: NavState, dtheta_mid, dv_mid, dt_imu: float, dt: float):
+        """P <- Phi_f P Phi_f^T + Qd_f over a step of ``dt`` s, with F, G and the input of the
+        estimated constants at the navigator's midpoint state ``mid`` and its compensated
+        increments ``dtheta_mid``, ``dv_mid`` (N, 3) over an IMU step of ``dt_imu`` s there."""
+        from covana.lincov.error_model import F_matrix, G_matrix
+
+        C = mid.C_nb
+        f_b = dv_mid / dt_imu
+        f_n = np.einsum("nij,nj->ni", C, f_b)
+        F = F_matrix(mid.lat_rad, mid.h_m, mid.v_n, f_n, earth=self.earth, baro=self.baro)
+        G = G_matrix(C, baro=self.baro)
+        GB = np.zeros((self.N, self.n_nav, self.design.truth.n_params))
+        if self.params.size:
+            B = self.design.truth.coupling(dtheta_mid / dt_imu, f_b)[..., self.params]  # (N, 7, n_est)
+            GB[:, :, self.params] = G @ B
+        Phi, Qd = self.design.step_model(F, GB, G, np.full(self.N, float(dt)))
+        P = Phi @ self.P @ np.swapaxes(Phi, 1, 2) + Qd
+        self.P = 0.5 * (P + np.swapaxes(P, 1, 2))
+
+    # -- measurement update and feedback ------------------------------------------------------
+    def update(self, H_nav, z, R):
+        """One measurement: the estimate of the error state (N, n_f) from the residual
+        ``z`` (N, d) with ``H_nav`` (N, d, n_nav) and the assumed R (d, d)."""
+        N, d, _ = H_nav.shape
+        H = np.zeros((N, d, self.n))
+        H[:, :, :self.n_nav] = H_nav
+        K, self.P = batched_joseph(self.P, H, R)
+        self.updates += 1
+        return np.einsum("nid,nd->ni", K, z)
+
+    def feedback(self, state: NavState, x_hat) -> NavState:
+        """The navigation state corrected by the estimate ``x_hat`` (N, n_f) and the
+        compensation advanced by its sensor part; the error state is then zero."""
+        phi = x_hat[:, 0:3]
+        q = frames.quat_multiply(frames.rotvec_to_quat(phi), state.q_nb)
+        a_c = state.a_c - (x_hat[:, 9] if self.n_nav == 10 else 0.0)
+        out = NavState(lat_rad=state.lat_rad - x_hat[:, 6], lon_rad=state.lon_rad - x_hat[:, 7],
+                       h_m=state.h_m - x_hat[:, 8], v_n=state.v_n - x_hat[:, 3:6],
+                       q_nb=q / np.linalg.norm(q, axis=1, keepdims=True), a_c=a_c)
+        if self.params.size:
+            self.comp = self.comp + x_hat[:, self.rows]
+        return out
+
+
+def measurement_rows(m):
+    """The output rows (of :data:`covana.lincov.propagate.QUANTITIES`) and sign a
+    measurement type observes: its residual is ``sign * (computed - true)`` in them."""
+    table = {"gnss_position": ((0, 1, 2), 1.0), "position_fix": ((0, 1, 2), 1.0),
+             "gnss_velocity": ((3, 4, 5), 1.0), "zupt": ((3, 4, 5), 1.0),
+             "baro_altitude": ((2,), -1.0), "heading": ((11,), 1.0)}
+    if m.TYPE not in table:
+        raise CovanaValueError(f"{m.where}: the Monte Carlo does not simulate a {m.TYPE!r} measurement yet; "
+                               f"types: {', '.join(table)}")
+    return table[m.TYPE]
+
+
+def check_rows(m, ref, n: int, *, earth=WGS84) -> None:
+    """Check that a measurement's H is the rows :func:`measurement_rows` says (so the
+    simulated residual and the filter's model agree)."""
+    from covana.lincov.propagate import output_map
+    from covana.units import ARCSEC
+
+    rows, sign = measurement_rows(m)
+    Hm = m.H(ref, n, earth=earth)
+    Ho = output_map(ref, n, earth=earth)[:, list(rows)]
+    scale = np.array([ARCSEC if r >= 6 else 1.0 for r in rows])
+    Ho = sign * Ho * scale[None, :, None]
+    if not np.allclose(Hm, Ho, rtol=1e-12, atol=0.0, equal_nan=True):
+        raise RuntimeError(f"{m.TYPE}: its H is not the output rows {rows} (sign {sign:+g}); "
+                           f"covana.montecarlo.ekf.measurement_rows must be updated")
+
+
+__all__ = ["AidedEkf", "batched_joseph", "check_rows", "measurement_rows", "nav_reference"]
