@@ -152,13 +152,34 @@ def _progress_bar(path=None):
     return update
 
 
+def _aiding(args):
+    """The aiding file of ``--aiding``, or None."""
+    ref = getattr(args, "aiding", None)
+    if ref is None:
+        return None
+    from covana.aided.aiding import load_aiding
+
+    return load_aiding(ref)
+
+
 def _run_analysis(args, path, sensor, baro, times):
     """The analysis at ``times`` (checked by `_check_analysis`), with a progress bar on a
-    terminal and a note where the Euler-angle errors are undefined."""
-    from covana.lincov.propagate import analyse
+    terminal and a note where the Euler-angle errors are undefined; with ``--aiding``
+    the filter's estimation error (:func:`covana.aided.closed_loop.analyse_aided`)."""
+    aiding = _aiding(args)
+    if aiding is not None:
+        from covana.aided.closed_loop import analyse_aided
 
-    a = analyse(path, sensor, times_s=times, dt_s=getattr(args, "dt_s", None), baro=baro,
-                progress=_progress_bar(path))
+        a = analyse_aided(path, sensor, aiding, times_s=times, dt_s=getattr(args, "dt_s", None), baro=baro,
+                          progress=_progress_bar(path))
+        if a.info.get("unmodelled"):
+            note(f"the filter does not model {', '.join(dict.fromkeys(a.info['unmodelled']))} (neither estimated "
+                 f"nor white): the true covariance counts them, the design covariance does not")
+    else:
+        from covana.lincov.propagate import analyse
+
+        a = analyse(path, sensor, times_s=times, dt_s=getattr(args, "dt_s", None), baro=baro,
+                    progress=_progress_bar(path))
     _euler_note(a)
     return a
 
@@ -251,19 +272,44 @@ def cmd_budget(args) -> int:
 
     a = _analyse(args, args.times)
     df = budget(a, by=args.by)
+    aided = hasattr(a, "design_sigma")
+    if aided:
+        df = _with_design_rows(a, df)
     if args.format == "table":
         from covana.lincov.budget import budget_table
 
+        what = f"estimation error with {a.aiding.name}, " if aided else ""
         with _pd_display():
             for t in a.time_s:
-                print(f"\n1-sigma budget at t = {t:g} s ({args.imu} on {args.scenario})")
+                print(f"\n1-sigma budget at t = {t:g} s ({what}{args.imu} on {args.scenario})")
                 print(budget_table(df, t).to_string())
+        if aided:
+            print("\ntotal: the true 1-sigma (every source); design: what the filter believes; "
+                  "ratio: total / design (> 1: the filter is optimistic)")
     else:
         _emit(df, args.format)
     return 0
 
 
+def _with_design_rows(a, df):
+    """The budget of an aided analysis with the rows ``design`` (the filter's own 1-sigma) and
+    ``ratio`` (true total / design) after ``total``."""
+    import pandas as pd
+
+    design = a.design_sigma()
+    total = df[df.source == "total"]
+    rows = []
+    for _, r in total.iterrows():
+        k = int(np.argmin(np.abs(design.time_s.to_numpy() - r.time_s)))
+        d = float(design[r.quantity].iloc[k])
+        rows.append(("design", r.quantity, r.time_s, d, np.nan))
+        rows.append(("ratio", r.quantity, r.time_s, r.sigma / d if d > 0 else np.nan, np.nan))
+    return pd.concat([df, pd.DataFrame(rows, columns=df.columns)], ignore_index=True)
+
+
 def cmd_propagate(args) -> int:
+    import pandas as pd
+
     path, sensor = _load_case(args)
     if args.every_s > path.duration_s:
         raise CovanaValueError(f"--every-s: expected an interval within (0, {path.duration_s:g}] s (the "
@@ -272,7 +318,13 @@ def cmd_propagate(args) -> int:
     baro = _baro(args, path)
     _check_analysis(args, path, sensor, n, option="--every-s", baro=baro, what=f"1-sigma every {args.every_s:g} s")
     times = np.arange(0.0, path.duration_s + 1e-9, args.every_s)
-    df = _run_analysis(args, path, sensor, baro, times).sigma()
+    a = _run_analysis(args, path, sensor, baro, times)
+    df = a.sigma()
+    if hasattr(a, "design_sigma"):
+        # the filter's belief and the ratio beside the true sigma, per quantity
+        design, ratio = a.design_sigma(), a.sigma_ratio()
+        cols = [c for c in df.columns if c != "time_s"]
+        df = pd.concat([df, design[cols].add_prefix("design_"), ratio[cols].add_prefix("ratio_")], axis=1)
     out = write_atomic(args.out, lambda tmp: df.to_csv(tmp, index=False, float_format="%.10g"))
     print(f"wrote {out} ({len(df)} rows, 1-sigma every {args.every_s:g} s)")
     return 0

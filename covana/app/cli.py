@@ -46,7 +46,7 @@ from covana.app.options import EXIT_CODES_TEXT, default_times, parse_times
 from covana.errors import CovanaError
 
 
-def _analysis_args(p, *, times: bool = True):
+def _analysis_args(p, *, times: bool = True, aiding: bool = True):
     p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or TOML file")
     p.add_argument("--imu", required=True, help="catalogue name (dtg-t100, fog-910, ...) or sensor TOML file")
     if times:
@@ -55,6 +55,10 @@ def _analysis_args(p, *, times: bool = True):
     p.add_argument("--dt-s", type=opt.positive("--dt-s"), default=None,
                    help="model step (default 0.1 s moving, at most 1 s; 10 s at rest)")
     _baro_args(p)
+    if aiding:
+        p.add_argument("--aiding", metavar="FILE.toml", default=None,
+                       help="aiding file (GNSS, ZUPT, fixes, the Kalman filter): analyse the filter's "
+                            "estimation error, true beside design (docs/aiding.md)")
     opt.add_limit_args(p)
 
 
@@ -112,7 +116,7 @@ def build_parser() -> opt.OneLineParser:
                                    "which the linear model omits, against the predicted 1-sigma of every "
                                    "quantity. Exit 0 when every |mean| / sigma is below --threshold, 1 if any "
                                    "is above (then check with covana validate), 2 on bad input.")
-    _analysis_args(p)
+    _analysis_args(p, aiding=False)
     p.add_argument("--threshold", type=opt.positive("--threshold"), default=0.3,
                    help="|mean| / sigma flagged (default 0.3: the RMS 4.4 %% above sigma)")
     p.add_argument("--format", choices=("table", "csv", "json"), default="table")

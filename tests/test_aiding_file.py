@@ -1,0 +1,153 @@
+"""Aiding files: what they accept, what they refuse (one line naming the key), and the
+`--aiding` option of budget, response and propagate."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from covana.aided.aiding import aiding_from_dict, load_aiding
+from covana.aided.measurements.base import Schedule
+from covana.errors import CovanaError
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+GNSS = {"type": "gnss_position", "sigma": ["2 m", "2 m", "4 m"], "rate": "1 Hz"}
+
+
+def _aiding(*ms, **filt):
+    d = {"measurement": list(ms)}
+    if filt:
+        d["filter"] = filt
+    return aiding_from_dict(d)
+
+
+def test_units_and_defaults():
+    a = _aiding({**GNSS, "sigma_assumed": "100 cm"}, {"type": "heading", "sigma": "0.5 deg", "rate": "2 Hz"})
+    g, h = a.measurements
+    np.testing.assert_allclose(g.sigma, [2, 2, 4])
+    np.testing.assert_allclose(g.sigma_assumed, [1, 1, 1])
+    np.testing.assert_allclose(h.sigma, [np.radians(0.5)], rtol=1e-12)
+    assert h.sigma_assumed[0] == h.sigma[0]  # default: the truth
+    assert g.source == "aiding.gnss_position" and a.max_rate_hz == 2.0
+    # two of one type get distinct names
+    b = _aiding(GNSS, GNSS)
+    assert [m.label for m in b.measurements] == ["gnss_position", "gnss_position[1]"]
+
+
+def test_schedule_outage_is_half_open_and_during_closed():
+    t = Schedule(rate_hz=1.0, outages=((300.0, 360.0),)).times(600.0)
+    assert 300.0 in t and 360.0 not in t and 361.0 in t and not np.any((t > 300) & (t <= 360))
+    t = Schedule(rate_hz=10.0, during=((0.0, 120.0),)).times(600.0)
+    assert t[0] == pytest.approx(0.1) and t[-1] == pytest.approx(120.0) and len(t) == 1200
+    t = Schedule(times_s=(10.0, 20.0)).times(30.0)
+    np.testing.assert_array_equal(t, [10.0, 20.0])
+
+
+@pytest.mark.parametrize("d, key", [
+    ({"measurement": [{"type": "loran", "sigma": "1 m", "rate": "1 Hz"}]}, "measurement[0].type"),
+    ({"measurement": [{**GNSS, "sigma": "0 m"}]}, "measurement[0].sigma"),
+    ({"measurement": [{**GNSS, "sigma": "2 m/s"}]}, "measurement[0].sigma"),
+    ({"measurement": [{**GNSS, "sigma": ["1 m", "2 m"]}]}, "measurement[0].sigma"),
+    ({"measurement": [{**GNSS, "rate": "-1 Hz"}]}, "measurement[0].rate"),
+    ({"measurement": [{**GNSS, "rate": "1 m"}]}, "measurement[0].rate"),
+    ({"measurement": [{k: v for k, v in GNSS.items() if k != "rate"}]}, "measurement[0].rate"),
+    ({"measurement": [{**GNSS, "outages": [[360, 300]]}]}, "measurement[0].outages[0]"),
+    ({"measurement": [{**GNSS, "outages": [300, 360]}]}, "measurement[0].outages[0]"),
+    ({"measurement": [{**GNSS, "colour": "red"}]}, "measurement[0].colour"),
+    ({"measurement": [{"type": "zupt", "sigma": "0.01 m/s", "rate": "1 Hz", "tau": "10 s"}]},
+     "measurement[0].tau"),
+    ({"measurement": [{"type": "position_fix", "sigma": "5 m", "rate": "1 Hz"}]}, "measurement[0].rate"),
+    ({"measurement": [{"type": "position_fix", "sigma": "5 m", "times": [10, 10]}]}, "measurement[0].times"),
+    ({"measurement": []}, "measurement"),
+    ({"measurement": [GNSS], "filter": {"estimate": "gyro.bias"}}, "filter.estimate"),
+    ({"measurement": [GNSS], "filter": {"assumed": {"magnetometer": {}}}}, "filter.assumed.magnetometer"),
+    ({"measurement": [GNSS], "extra": 1}, "extra"),
+])
+def test_refused_naming_the_key(d, key):
+    with pytest.raises(CovanaError) as e:
+        aiding_from_dict(d)
+    assert str(e.value).startswith(key), str(e.value)
+    assert "\n" not in str(e.value)
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", "covana", *args], capture_output=True, text=True, timeout=300)
+
+
+def _write(tmp_path, text, name="a.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+@pytest.mark.parametrize("text, scenario, needle", [
+    ('[[measurement]]\ntype = "gnss_position"\nsigma = "2 m"\nrate = "1 Hz"\n[filter]\nestimate = ["gyro.turbo"]\n',
+     "flight", "filter.estimate: cannot estimate 'gyro.turbo'"),
+    ('[[measurement]]\ntype = "gnss_position"\nsigma = "2 m"\nrate = "1 Hz"\n[filter]\n'
+     'estimate = ["gyro.bias_instability"]\n', "flight", "Gauss-Markov processes"),
+    ('[[measurement]]\ntype = "gnss_position"\nsigma = "2 m"\nrate = "1 Hz"\noutages = [[300, 900]]\n',
+     "flight", "measurement[0] (gnss_position).outages: expected intervals within the path's 0..600 s"),
+    ('[[measurement]]\ntype = "zupt"\nsigma = "0.01 m/s"\nrate = "1 Hz"\n', "flight", "a zupt needs the vehicle at rest"),
+    ('[[measurement]]\ntype = "gnss_position"\nsigma = "2 m"\nrate = "100 Hz"\n', "flight",
+     "rate 100 Hz is above the model's"),
+    ('[[measurement]]\ntype = "gnss_position"\nsigma = "2 m"\nrate = "1 Hz"\n[filter.assumed]\n'
+     'gyro = { bias = "2 m" }\n', "flight", "filter.assumed: gyro.bias"),
+    ('[[measurement]]\ntype = "gnss_position"\nsigma = 2 m\n', "flight", "not a valid TOML file"),
+])
+def test_cli_refuses_with_one_line_and_exit_2(tmp_path, text, scenario, needle):
+    r = _run("budget", scenario, "--imu", "tactical-mems", "--times", "100", "--aiding", _write(tmp_path, text))
+    assert r.returncode == 2, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("covana: error")]
+    assert len(lines) == 1 and needle in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_missing_aiding_file(tmp_path):
+    r = _run("budget", "flight", "--imu", "dtg-t100", "--times", "100", "--aiding", str(tmp_path / "no.toml"))
+    assert r.returncode == 2 and "--aiding: aiding file" in r.stderr and "does not exist" in r.stderr
+
+
+@pytest.mark.parametrize("name", ["aiding-gnss-outage.toml", "aiding-zupt-alignment.toml",
+                                  "aiding-gnss-heading.toml"])
+def test_examples_load(name):
+    a = load_aiding(EXAMPLES / name)
+    assert a.measurements and a.filter.estimate == ("gyro.bias", "accel.bias")
+
+
+def test_budget_has_design_and_ratio_rows_and_aiding_source():
+    import io
+
+    import pandas as pd
+
+    r = _run("budget", "flight", "--imu", "nav-rlg", "--times", "300,360", "--format", "csv",
+             "--aiding", str(EXAMPLES / "aiding-gnss-outage.toml"))
+    assert r.returncode == 0, r.stderr
+    df = pd.read_csv(io.StringIO(r.stdout))
+    assert {"aiding.gnss_position", "total", "design", "ratio"} <= set(df.source)
+    assert "gyro.bias.x_deg_per_h" in set(df.quantity)
+    tot = df[(df.source == "total") & (df.quantity == "horiz_m")].set_index("time_s").sigma
+    des = df[(df.source == "design") & (df.quantity == "horiz_m")].set_index("time_s").sigma
+    rat = df[(df.source == "ratio") & (df.quantity == "horiz_m")].set_index("time_s").sigma
+    np.testing.assert_allclose(rat, tot / des, rtol=1e-5)  # csv's 6 significant digits
+    # the outage: 60 s without GNSS grows the error
+    assert tot[360.0] > 1.5 * tot[300.0]  # 60 s of drift (nav-rlg: 0.65 m -> 1.56 m)
+
+
+def test_propagate_writes_true_design_and_ratio(tmp_path):
+    import pandas as pd
+
+    out = tmp_path / "h.csv"
+    r = _run("propagate", "flight", "--imu", "nav-rlg", "--every-s", "0.5", "--out", str(out),
+             "--aiding", str(EXAMPLES / "aiding-gnss-outage.toml"))
+    assert r.returncode == 0, r.stderr
+    df = pd.read_csv(out)
+    assert {"pos_n_m", "design_pos_n_m", "ratio_pos_n_m"} <= set(df.columns)
+    # the saw-tooth: at the half seconds (between fixes) the error is above the fixes' on either side
+    t = df.time_s.to_numpy()
+    s = df.pos_n_m.to_numpy()
+    k = np.flatnonzero((t > 100) & (t < 200) & (np.abs(t % 1 - 0.5) < 1e-9))
+    assert np.all(s[k] > s[k - 1]) and np.all(s[k] > s[k + 1])
