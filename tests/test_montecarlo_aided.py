@@ -123,9 +123,9 @@ def test_compensation_removes_a_bias_exactly():
 
 
 def test_refuses_what_it_cannot_simulate():
-    sens = dict(MODELLED, gyro={"bias": "1 deg/h", "arw": "0.05 deg/sqrt(h)", "rrw": "0.1 deg/h/sqrt(h)"})
-    a = _aiding([GNSS], {"estimate": ["gyro.bias", "gyro.rrw"]})
-    with pytest.raises(CovanaValueError, match="gyro.rrw"):
+    sens = dict(MODELLED, baro={"noise": {"sigma": "1 m", "model": "gauss-markov", "tau": "100 s"}})
+    a = _aiding([GNSS], {"estimate": ["gyro.bias", "baro.noise"]})
+    with pytest.raises(CovanaValueError, match="baro.noise"):
         run_aided_campaign("flight", sensor_from_dict(sens), a, [60.0], 2, rate_hz=25, workers=1)
     a = _aiding([dict(GNSS, rate="3 Hz", outages=[[30, 40]])])
     with pytest.raises(CovanaValueError, match="IMU grid"):
@@ -207,3 +207,55 @@ def test_mistuned_tactical_slow():
                            rate_hz=50, workers=2)
     _assert_consistent(_verdicts(r))
     assert (~_verdicts(r, design=True).consistent).mean() > 0.5
+
+
+def test_estimated_random_walk_gyro_is_consistent():
+    """An estimated random-walk gyro term (gyro.rrw) with GNSS position and velocity: its
+    compensation is held between updates, its truth the sampled walk."""
+    sens = dict(MODELLED, gyro={"bias": "1 deg/h", "arw": "0.05 deg/sqrt(h)", "rrw": "3 deg/h/sqrt(h)"})
+    a = _aiding([GNSS, {"type": "gnss_velocity", "sigma": "0.1 m/s", "rate": "1 Hz"}],
+                {"estimate": ["gyro.bias", "accel.bias", "gyro.rrw"]})
+    r = run_aided_campaign("flight", sensor_from_dict(sens), a, [100.0, 300.0, 360.0], 30, seed=5, rate_hz=25,
+                           workers=1)
+    table = _verdicts(r)
+    assert {"gyro.rrw.x_deg_per_h", "gyro.rrw.z_deg_per_h"} <= set(table.quantity)
+    _assert_consistent(table)
+
+
+def test_gauss_markov_accel_and_correlated_gnss_are_consistent():
+    """An estimated Gauss-Markov accelerometer bias (its compensation decays with the
+    assumed tau) and a GNSS error that is Gauss-Markov in the truth (tau 60 s) while the
+    filter assumes it white: the filter is optimistic, the Monte Carlo follows the truth."""
+    sens = dict(MODELLED, accel={"vrw": "50 ug/sqrt(Hz)",
+                                 "random_bias": {"sigma": "300 ug", "model": "gauss-markov", "tau": "200 s"}})
+    a = _aiding([dict(GNSS, tau="60 s")], {"estimate": ["gyro.bias", "accel.random_bias"]})
+    r = run_aided_campaign("flight", sensor_from_dict(sens), a, [100.0, 300.0, 360.0], 30, seed=6, rate_hz=25,
+                           workers=1)
+    an = aided_analysis(r)
+    table = _verdicts(r, an)
+    assert "accel.random_bias.x_ug" in set(table.quantity)
+    _assert_consistent(table)
+    assert an.sigma_ratio().set_index("time_s").loc[300.0, "pos_n_m"] > 1.3  # the filter is optimistic
+
+
+def test_gauss_markov_compensation_decays_with_the_assumed_tau():
+    """The compensation of an estimated Gauss-Markov term follows the filter's model of it:
+    over m steps the increments lose exactly int c0 exp(-t / tau) dt, and advance(T)
+    leaves c0 exp(-T / tau)."""
+    from covana.aided.design import FilterDesign
+    from covana.sensors.sources import SourceSet
+
+    sens = dict(MODELLED, accel={"vrw": "50 ug/sqrt(Hz)",
+                                 "random_bias": {"sigma": "300 ug", "model": "gauss-markov", "tau": "200 s"}})
+    s = SourceSet(sensor_from_dict(sens), include_zero=True)
+    design = FilterDesign(s, s, ["accel.random_bias"], 10)
+    ekf = AidedEkf(design, np.eye(design.n), 2)
+    c0 = np.array([[1e-3, -2e-3, 3e-3], [4e-4, 5e-4, -6e-4]])  # m/s^2
+    ekf.noise_comp[:] = c0
+    m, dt, tau = 50, 0.04, 200.0
+    dth, dv = np.zeros((m, 2, 3)), np.zeros((m, 2, 3))
+    c_th, c_dv = ekf.compensate(dth, dv, dt)
+    np.testing.assert_array_equal(c_th, 0.0)  # an accelerometer term leaves the gyros alone
+    np.testing.assert_allclose(-c_dv.sum(axis=0), c0 * tau * (1 - np.exp(-m * dt / tau)), rtol=1e-12)
+    ekf.advance(m * dt)
+    np.testing.assert_allclose(ekf.noise_comp, c0 * np.exp(-m * dt / tau), rtol=1e-14)

@@ -148,12 +148,20 @@ def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes) -> list:
     edges = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
     dtheta, dv = np.empty((K, B, 3)), np.empty((K, B, 3))
     h_baro = None if st.baro is None else np.empty((K + 1, B))
+    truth, design, n = _design(ac, path)
+    # the truth of each estimated noise term: its source in the campaign's SourceSet
+    src_of = {}
+    for t in design.terms:
+        if t.kind == "noise":
+            name = truth.noise[t.noise].source
+            src_of[t.name] = next(j for j, s in enumerate(st.sources.noise) if s.source == name)
+    keep = {j: np.empty((K + 1, B, len(st.sources.noise[j].channels))) for j in src_of.values()}
     values = np.concatenate([
-        _cp._sample_chunk(c, s, n, dtheta[:, a:b], dv[:, a:b], None if h_baro is None else h_baro[:, a:b])
-        for s, n, a, b in zip(seed_seqs, sizes, edges[:-1], edges[1:])])
+        _cp._sample_chunk(c, s, n_, dtheta[:, a:b], dv[:, a:b], None if h_baro is None else h_baro[:, a:b],
+                          keep_b={j: x[:, a:b] for j, x in keep.items()})
+        for s, n_, a, b in zip(seed_seqs, sizes, edges[:-1], edges[1:])])
     ref0 = path.evaluate(np.array([0.0]))
     state = initial_state(ref0, st.sources, values)
-    truth, design, n = _design(ac, path)
     # the truth's values in the filter's parameter order
     by_label = {p.label: i for i, p in enumerate(st.sources.parameters)}
     values_iz = np.zeros((B, truth.n_params))
@@ -179,6 +187,12 @@ def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes) -> list:
     bounds = np.unique(np.concatenate([[0, K], np.arange(0, K, step), out_k, *plan]).astype(np.int64))
     extra = design.quantities()
     col = {int(r): i for i, r in enumerate(ekf.rows)}
+    # per estimated noise-term row: (its column in the compensation, its truth source, its axis)
+    noise_col = {}
+    for t in design.terms:
+        if t.kind == "noise":
+            for i, r in enumerate(t.rows):
+                noise_col[r] = (int(np.flatnonzero(ekf.noise_rows == r)[0]), src_of[t.name], i)
     names = list(QUANTITIES) + [q for q, _, _ in extra]
     rec = {q: np.empty((len(out_k), B)) for q in names}
 
@@ -197,8 +211,12 @@ def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes) -> list:
             for qi, q in enumerate(QUANTITIES):
                 rec[q][s] = e[:, qi]
             for q, row, scale in extra:
-                ci = col[row]
-                rec[q][s] = (values_iz[:, ekf.params[ci]] - ekf.comp[:, ci]) * scale
+                if row in col:
+                    ci = col[row]
+                    rec[q][s] = (values_iz[:, ekf.params[ci]] - ekf.comp[:, ci]) * scale
+                else:
+                    ci, j, ax = noise_col[row]
+                    rec[q][s] = (keep[j][k][:, ax] - ekf.noise_comp[:, ci]) * scale
         return state
 
     state = at(0, state)
@@ -216,6 +234,7 @@ def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes) -> list:
             dth_m, dv_m = dth_c[j], dv_c[j]
             mid = hist.state(j)  # half a step early (dt / 2 of an IMU step)
         ekf.propagate(mid, dth_m, dv_m, dt, m * dt)
+        ekf.advance(m * dt)
         state = at(b, hist.state(-1))
     del dtheta, dv, h_baro
     res = []

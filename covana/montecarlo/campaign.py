@@ -186,11 +186,13 @@ _setup = _cached(_build_setup)
 
 
 # -- one chunk -------------------------------------------------------------------------
-def _sample_chunk(campaign: Campaign, seed_seq, n_runs: int, dtheta, dv, h_baro):
+def _sample_chunk(campaign: Campaign, seed_seq, n_runs: int, dtheta, dv, h_baro, keep_b=None):
     """One chunk's draws into views of the batch: dtheta, dv (K, n, 3), h_baro (K+1, n) or None.
 
     Everything random of a chunk comes from its own generator, in a fixed order,
     so a chunk's realisations do not depend on what it is navigated with.
+    ``keep_b`` ({noise index: array (K+1, n, r)}) receives the process values of
+    those sources at the samples (the aided Monte Carlo's truth of an estimated term).
     Returns the parameter values (n, P)."""
     from covana.montecarlo.corrupt import baro_altitude, corrupt_increments
 
@@ -202,9 +204,11 @@ def _sample_chunk(campaign: Campaign, seed_seq, n_runs: int, dtheta, dv, h_baro)
     K = dtheta.shape[0]
     if h_baro is not None:
         h_baro[...] = baro_altitude(st.h_m, src, values)
-    for noise in src.noise:
+    for j_src, noise in enumerate(src.noise):
         for kind, k0, x in noise_blocks(rng, noise, K, n_runs, st.imu.dt_s, initial=True):
             k1 = k0 + len(x)
+            if keep_b is not None and kind == "b" and j_src in keep_b:
+                keep_b[j_src][k0:k1] = x
             for c_i, c in enumerate(noise.channels):
                 if kind == "I" and c < 3:
                     dtheta[k0:k1, :, c] += x[:, :, c_i]

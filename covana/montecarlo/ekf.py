@@ -26,9 +26,13 @@ height and the baro loop's ``a_c`` are corrected by subtracting their estimated
 errors.  A sensor-term state is the residual error of the compensated IMU, true
 term minus compensation; its estimate is added to the compensation.
 
-Only random-constant sensor terms (``gyro.bias``, ``accel.bias``, a scale factor,
-a misalignment, ...) may be estimated here; an estimated random-walk or
-Gauss-Markov term is refused with a clear message (not yet simulated).
+Estimated terms: any random-constant term (``gyro.bias``, ``accel.bias``, a scale
+factor, a misalignment, ...), compensated through its coupling at the measured
+signals, and a random-walk or Gauss-Markov gyro or accelerometer term
+(``gyro.rrw``, ``accel.acc_rw``, ...), whose compensation follows the filter's
+model of it between updates (held for a random walk, decaying as
+exp(-t / tau_assumed) for a Gauss-Markov term).  An estimated baro noise term is
+refused (not simulated).
 """
 
 from __future__ import annotations
@@ -92,20 +96,28 @@ class AidedEkf:
 
     def __init__(self, design, P0, n_runs: int, *, baro=None, earth=WGS84):
         for t in design.terms:
-            if t.kind != "constant":
+            if t.kind != "constant" and any(c >= 6 for c in t.channels):
                 raise CovanaValueError(
-                    f"filter.estimate: the Monte Carlo filter estimates random-constant terms only; "
-                    f"{t.name} is a {t.model} term (not yet simulated); estimate gyro.bias, accel.bias, "
-                    f"scale factors or misalignments")
+                    f"filter.estimate: the Monte Carlo does not simulate an estimated baro noise term "
+                    f"({t.name}); estimate gyro or accel terms")
         self.design, self.baro, self.earth = design, baro, earth
         self.n_nav, self.n = design.n_nav, design.n
         self.N = int(n_runs)
         self.P = np.broadcast_to(np.asarray(P0, float), (self.N, self.n, self.n)).copy()
         #: truth parameter index and filter row of every estimated constant
-        self.params = np.array([p for t in design.terms for p in t.params], dtype=int)
-        self.rows = np.array([r for t in design.terms for r in t.rows], dtype=int)
+        const = [t for t in design.terms if t.kind == "constant"]
+        self.params = np.array([p for t in const for p in t.params], dtype=int)
+        self.rows = np.array([r for t in const for r in t.rows], dtype=int)
         #: the compensation of each estimated constant (N, n_est), SI
         self.comp = np.zeros((self.N, len(self.params)))
+        noise = [t for t in design.terms if t.kind == "noise"]
+        #: filter rows, input channels and assumed 1/tau (0: random walk) of the estimated noise terms
+        self.noise_rows = np.array([r for t in noise for r in t.rows], dtype=int)
+        self.noise_channels = np.array([c for t in noise for c in t.channels], dtype=int)
+        self.noise_rate = np.array([1.0 / t.tau_s if t.model == "gauss-markov" else 0.0
+                                    for t in noise for _ in t.rows])
+        #: their compensation (N, rows), SI
+        self.noise_comp = np.zeros((self.N, len(self.noise_rows)))
         self.updates = 0
 
     # -- the IMU compensation ------------------------------------------------------------
@@ -119,11 +131,26 @@ class AidedEkf:
         step, ``int b_p(t) dt c_p`` at the measured rate and specific force (the
         products of the interval averages), as a real navigator applies its
         calibration."""
-        if not self.params.size:
-            return dtheta, dv
-        B = self._coupling(dtheta, dv, dt)  # (m, N, 6, n_est)
-        d = np.einsum("knce,ne->knc", B, self.comp) * dt
-        return dtheta - d[..., :3], dv - d[..., 3:]
+        d = np.zeros(dtheta.shape[:-1] + (6,))
+        if self.params.size:
+            B = self._coupling(dtheta, dv, dt)  # (m, N, 6, n_est)
+            d += np.einsum("knce,ne->knc", B, self.comp) * dt
+        if self.noise_rows.size:
+            # the compensation's value over each step: held (random walk) or decaying from
+            # the segment's start (Gauss-Markov, its exact integral over the step)
+            m = dtheta.shape[0]
+            lam = self.noise_rate
+            tk = dt * np.arange(m)[:, None]
+            step = np.where(lam > 0, (1.0 - np.exp(-lam * dt)) / np.where(lam > 0, lam, 1.0), dt)
+            w = np.exp(-lam[None, :] * tk) * step[None, :]  # (m, rows)
+            np.add.at(d, (slice(None), slice(None), self.noise_channels), w[:, None, :] * self.noise_comp[None])
+        return dtheta - d[..., :3], dv - d[..., 3:6]
+
+    def advance(self, dt: float) -> None:
+        """Carry the noise terms' compensation over ``dt`` s of the filter's model
+        (exp(-dt / tau) for a Gauss-Markov term; a random walk is held)."""
+        if self.noise_rows.size:
+            self.noise_comp = self.noise_comp * np.exp(-self.noise_rate * float(dt))[None, :]
 
     # -- propagation ------------------------------------------------------------------------
     def propagate(self, mid: NavState, dtheta_mid, dv_mid, dt_imu: float, dt: float):
@@ -167,6 +194,8 @@ class AidedEkf:
                        q_nb=q / np.linalg.norm(q, axis=1, keepdims=True), a_c=a_c)
         if self.params.size:
             self.comp = self.comp + x_hat[:, self.rows]
+        if self.noise_rows.size:
+            self.noise_comp = self.noise_comp + x_hat[:, self.noise_rows]
         return out
 
 
