@@ -16,7 +16,12 @@ import pytest
 from covana.aided.aiding import aiding_from_dict
 from covana.aided.riccati import joseph_update
 from covana.errors import CovanaValueError
-from covana.montecarlo.aided_campaign import aided_analysis, run_aided_campaign, run_aided_chunks, validate_aided
+from covana.montecarlo.aided_campaign import (
+    aided_analysis,
+    run_aided_campaign,
+    run_aided_chunks,
+    validate_aided,
+)
 from covana.montecarlo.ekf import AidedEkf, batched_joseph
 from covana.nav import frames
 from covana.nav.state import NavState
@@ -90,7 +95,7 @@ def test_feedback_removes_the_estimated_errors_with_covanas_signs():
     dlat, dlon, dh = np.array([2e-6, -1e-6]), np.array([-3e-6, 1e-6]), np.array([4.0, -2.0])
     computed = NavState.from_dcm(ref.lat_rad[0] + dlat, ref.lon_rad[0] + dlon, ref.h_m[0] + dh,
                                  ref.v_n[0] + dv, C_c, a_c=np.array([1e-3, -2e-3]))
-    hist = lambda s: NavHistory(np.array([120.0]), s.lat_rad[None], s.lon_rad[None], s.h_m[None],  # noqa: E731
+    hist = lambda s: NavHistory(np.array([120.0]), s.lat_rad[None], s.lon_rad[None], s.h_m[None],
                                 s.v_n[None], s.q_nb[None], s.a_c[None])
     before = navigation_errors(hist(computed), ref)
     np.testing.assert_allclose(np.stack([before[q][0] for q in ("phi_n_arcsec", "phi_e_arcsec", "phi_d_arcsec")],

@@ -33,6 +33,7 @@ free inertial.
 
 from __future__ import annotations
 
+import itertools
 import os
 from dataclasses import dataclass
 
@@ -183,7 +184,7 @@ def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes) -> list:
             due.setdefault(int(kk), []).append((i, j))
     out_k = g.k
     slot = {int(k): s for s, k in enumerate(out_k)}
-    step = max(1, int(round(ac.dt_filter_s * rate)))
+    step = max(1, round(ac.dt_filter_s * rate))
     bounds = np.unique(np.concatenate([[0, K], np.arange(0, K, step), out_k, *plan]).astype(np.int64))
     extra = design.quantities()
     col = {int(r): i for i, r in enumerate(ekf.rows)}
@@ -220,8 +221,7 @@ def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes) -> list:
         return state
 
     state = at(0, state)
-    for a, b in zip(bounds[:-1], bounds[1:]):
-        a, b = int(a), int(b)
+    for a, b in itertools.pairwise(bounds.tolist()):
         dth_c, dv_c = ekf.compensate(dtheta[a:b], dv[a:b], dt)
         hist = navigate(state, dth_c, dv_c, dt, t0_s=a * dt, baro=st.baro,
                         h_baro_m=None if h_baro is None else h_baro[a:b + 1])
