@@ -83,10 +83,15 @@ class FilterSpec:
     assumed : dict
         Sensor-file tables (``{"gyro": {"bias": "2 deg/h"}}``) merged over the truth
         sensor to give the filter's model.
+    design_sensor : SensorModel or None
+        The sensor the filter was designed for, when it is not the truth (a sweep or
+        an allocation varies the truth with the filter's tuning held); ``assumed`` is
+        merged over it.
     """
 
     estimate: tuple = ()
     assumed: dict = field(default_factory=dict)
+    design_sensor: object = None
 
 
 @dataclass(frozen=True)
@@ -111,6 +116,16 @@ class Aiding:
     @property
     def max_rate_hz(self) -> float:
         return max((m.max_rate_hz for m in self.measurements), default=0.0)
+
+    def designed_for(self, sensor) -> "Aiding":
+        """This aiding with its filter designed for ``sensor`` whatever the truth (a sweep or an
+        allocation varies the truth with the filter's tuning held); unchanged when the
+        filter already names its design sensor."""
+        import dataclasses
+
+        if sensor is None or self.filter.design_sensor is not None:
+            return self
+        return dataclasses.replace(self, filter=dataclasses.replace(self.filter, design_sensor=sensor))
 
 
 def _show(v) -> str:

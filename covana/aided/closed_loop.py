@@ -159,7 +159,8 @@ def analyse_aided(path, sensor, aiding, *, times_s=None, dt_s: float | None = No
     truth = SourceSet(sensor, include_zero=True)
     _check_sources(truth)
     spec = aiding.filter
-    assumed = SourceSet(assumed_sensor(sensor, spec.assumed, source=f"{aiding.source}: filter.assumed"),
+    base = sensor if spec.design_sensor is None else spec.design_sensor
+    assumed = SourceSet(assumed_sensor(base, spec.assumed, source=f"{aiding.source}: filter.assumed"),
                         include_zero=True)
     _check_sources(assumed)
     T = float(path.duration_s)

@@ -148,7 +148,8 @@ class FilterDesign:
                 elif multi:
                     why = f"{name} is white noise, which is process noise, not a state"
                 else:
-                    why = "the sensor (and filter.assumed) has no such term, or it is zero"
+                    why = (f"sensor {getattr(truth.sensor, 'name', '?')!r} (and filter.assumed) has no such "
+                           f"term, or it is zero; give it in [filter.assumed]")
                 raise CovanaValueError(f"{where}: cannot estimate {name!r}: {why}; valid terms: "
                                        f"{', '.join(valid) if valid else 'none'}")
             idx = [k for k, p in enumerate(truth.parameters) if p.source == name and p.kind == "input"]

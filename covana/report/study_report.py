@@ -22,6 +22,7 @@ from covana.errors import CovanaValueError
 from covana.report.allan_figure import REPORT_TAU_S, fig_allan_model, has_datasheet_terms, model_rows, noise_terms_table
 from covana.report.cases import slice_analysis
 from covana.report.document import ReportDocument, Steps, check_destination
+from covana.report.aided_figures import fig_aided_history, history_times, outage_table
 from covana.report.figures import fig_navigation_errors
 from covana.report.tables import budget_summary
 
@@ -129,14 +130,33 @@ def study_document(study_file, *, progress: bool = True) -> ReportDocument:
             baro = study.baro(path)
         else:
             baro = None if tau is None else BaroLoop.at_path_start(path, float(tau))
-        hist = np.union1d(np.linspace(0.0, T, 601), t_out)
+        aiding = getattr(study, "aiding", {}).get(label)
+        hist = (np.union1d(np.linspace(0.0, T, 601), t_out) if aiding is None
+                else history_times(T, aiding, t_out))
         analyses = {}
         for s_label, model in sensors:
             if callable(getattr(study, "check_work", None)):  # a covana.studies Study: estimated first
                 study.check_work(label, path, model, len(hist), baro)
             steps(f"{label}: propagation with {s_label}")
-            analyses[s_label] = analyse(path, model, times_s=hist, dt_s=dt_s, baro=baro)
+            if aiding is not None:
+                analyses[s_label] = study.analyse_path(label, path, model, hist, baro)
+            else:
+                analyses[s_label] = analyse(path, model, times_s=hist, dt_s=dt_s, baro=baro)
         doc.heading(f"Scenario {label} ({T:g} s)")
+        if aiding is not None:
+            doc.para(f"Aided by `{aiding.name}`" + (f" ({aiding.description})" if aiding.description else "")
+                     + ": the errors are the Kalman filter's estimation errors. The history shows the true "
+                     "1-sigma (every error source) and the filter's own design 1-sigma; the sigma at an update "
+                     "time is after the update, hence the saw-tooth. Estimated: "
+                     + (", ".join(aiding.filter.estimate) or "navigation states only") + ".")
+            doc.figure(f"fig-{k + 1}-{_slug(label)}-aided-history",
+                       fig_aided_history(analyses, title=f"{label}: true and design 1-sigma"),
+                       f"{label}: true (solid) and design (dashed) 1-sigma per sensor; outages shaded.")
+            drift = outage_table(analyses)
+            if len(drift):
+                doc.table(f"table-outage-{_slug(label)}", f"{label}: drift over each outage (horizontal DRMS)",
+                          drift, note="true: every error source; design: what the filter believes; "
+                                      "a ratio above 1 means the filter is optimistic.")
         doc.figure(f"fig-{k + 1}-{_slug(label)}-nav-errors",
                    fig_navigation_errors(analyses, title=f"{label}: NED navigation errors"),
                    f"{label}: NED position errors per sensor, signed response and ±1-sigma envelope.")

@@ -188,7 +188,8 @@ def _rows(study, label, ref_sensor, srcs):
         reqs = study.requirements_for(scen, label)
         if not reqs:
             continue
-        a = study.analysis(scen, label) if ref_sensor is None else study.analyse(scen, ref_sensor)
+        a = (study.analysis(scen, label) if ref_sensor is None
+             else study.analyse(scen, ref_sensor, design_sensor=study.sensors[label]))
         terms = [resolve_term(a.sources, s, where="allocate.sources") for s in srcs]
         terms_out = terms_out or terms
         total, per = _contributions(a, terms)

@@ -123,7 +123,9 @@ def top_sources(analysis, t_index: int, quantity: str, n: int = 3, *, variances=
     from covana.lincov.budget import source_variances
 
     names, var = source_variances(analysis, by="group") if variances is None else variances
-    v = np.nan_to_num(var[t_index, BUDGET_QUANTITIES.index(quantity)], nan=0.0)
+    from covana.lincov.budget import budget_quantities
+
+    v = np.nan_to_num(var[t_index, budget_quantities(analysis).index(quantity)], nan=0.0)
     total = v.sum()
     if not total > 0:
         return []

@@ -149,6 +149,8 @@ class Study:
     dt_s : float or None
     baro_tau_s : float or None
         None leaves the vertical channel free.
+    aiding : dict label -> Aiding or None
+        The aiding of each scenario (:mod:`covana.aided.aiding`); None: free inertial.
     """
 
     name: str
@@ -165,6 +167,7 @@ class Study:
     allocate: AllocateSpec | None = None
     dt_s: float | None = None
     baro_tau_s: float | None = 100.0
+    aiding: dict = field(default_factory=dict)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     # -- propagation -----------------------------------------------------
@@ -186,7 +189,7 @@ class Study:
             path = path.with_duration(until_s)
         return path
 
-    def analyse(self, scenario: str, sensor, times_s=None):
+    def analyse(self, scenario: str, sensor, times_s=None, *, design_sensor=None):
         """Propagate a sensor (a label or a SensorModel) on a scenario (uncached).
 
         ``times_s`` defaults to :meth:`needed_times`.  Zero-valued terms are
@@ -194,15 +197,31 @@ class Study:
         their sensitivities.  The work is estimated first
         (:mod:`covana.workload`): an analysis that would not fit in memory or
         take more than a day is refused in one line naming the study key.
+        A scenario with aiding gives the filter's estimation error
+        (:func:`covana.aided.closed_loop.analyse_aided`), its gains set by the
+        filter's design model of this sensor; sweeps and allocations then vary
+        the truth with those gains held (``design_sensor``: the sensor the filter is
+        designed for, default ``sensor``).
         """
-        from covana.lincov.propagate import analyse
-
         model = self.sensors[sensor] if isinstance(sensor, str) else sensor
         times = self.needed_times(scenario) if times_s is None else np.unique(np.asarray(times_s, dtype=float))
         path = self.path(scenario, float(times.max()))
         baro = self.baro(path)
         self.check_work(scenario, path, model, len(times), baro)
-        return analyse(path, model, times_s=times, dt_s=self.dt_s, baro=baro, include_zero=True)
+        return self.analyse_path(scenario, path, model, times, baro, design_sensor=design_sensor)
+
+    def analyse_path(self, scenario: str, path, model, times_s, baro, *, design_sensor=None):
+        """The analysis of ``model`` on ``path`` with the scenario's aiding (if any), the
+        filter designed for ``design_sensor`` (default: ``model``)."""
+        aiding = self.aiding.get(scenario)
+        if aiding is not None:
+            from covana.aided.closed_loop import analyse_aided
+
+            return analyse_aided(path, model, aiding.designed_for(design_sensor), times_s=times_s,
+                                 dt_s=self.dt_s, baro=baro)
+        from covana.lincov.propagate import analyse
+
+        return analyse(path, model, times_s=times_s, dt_s=self.dt_s, baro=baro, include_zero=True)
 
     def check_work(self, scenario: str, path, model, n_outputs: int, baro) -> None:
         """Refuse (CovanaValueError, one line naming ``times_s`` or ``dt_s``) an analysis of

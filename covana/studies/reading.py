@@ -31,7 +31,7 @@ from covana.sensors.terms import term_range
 from covana.units import parse_quantity, si_factor
 
 _TOP_KEYS = ("name", "description", "scenarios", "scenario_times", "times_s", "quantities", "rank_by", "dt_s",
-             "baro_tau_s", "sensors", "sensor", "requirement", "costs", "sweep", "allocate")
+             "baro_tau_s", "aiding", "sensors", "sensor", "requirement", "costs", "sweep", "allocate")
 _REQ_KEYS = ("id", "quantity", "statistic", "limit", "at_s", "over_s", "step_s", "scenario", "sensor")
 _COST_KEYS = ("price", "at", "exponent", "min", "max", "grades")
 _SWEEP_KEYS = ("parameter", "from", "to", "points", "sensor", "scenario", "quantity", "statistic", "time_s",
@@ -179,6 +179,7 @@ def _scenario_entry(entry, where, folder):
     if not isinstance(entry, dict):
         raise CovanaTypeError(f"expected a scenario name, a file or a table, found {_show(entry)}")
     entry = dict(entry)
+    entry.pop("aiding", None)  # read by _scenario_aiding
     if "ref" not in entry:
         raise CovanaValueError(f"{where}.ref: missing; the built-in name or file of the scenario")
     ref = _string(entry.pop("ref"), f"{where}.ref")
@@ -198,6 +199,36 @@ def _scenario_entry(entry, where, folder):
     if "duration_s" in entry:
         path = path.with_duration(_time(entry["duration_s"], f"{where}.duration_s"))
     return path, lab or path.name
+
+
+def _aiding_ref(ref, where: str, folder):
+    """An aiding file named in a study (relative to the study's folder), or None for "none"."""
+    from covana.aided.aiding import load_aiding
+
+    if not isinstance(ref, str):
+        raise CovanaTypeError(f"{where}: expected the path of an aiding file (TOML) or \"none\", found {_show(ref)}")
+    if ref.strip().lower() == "none":
+        return None
+    file = _resolve_file(ref, folder)
+    try:
+        return load_aiding(file)
+    except CovanaError as exc:
+        msg = str(exc).replace("--aiding: ", "")
+        raise type(exc)(msg if msg.startswith(where) else f"{where}: {msg}") from None
+
+
+def _parse_aiding(d, scenarios_raw, labels, folder) -> dict:
+    """label -> Aiding or None: the study's ``aiding`` for every scenario, unless the scenario's
+    table gives its own (``"none"``: free inertial)."""
+    common = _aiding_ref(d["aiding"], "aiding", folder) if "aiding" in d else None
+    raw = scenarios_raw if isinstance(scenarios_raw, list) else [scenarios_raw]
+    out = {}
+    for i, (entry, lab) in enumerate(zip(raw, labels)):
+        if isinstance(entry, dict) and "aiding" in entry:
+            out[lab] = _aiding_ref(entry["aiding"], f"scenarios[{i}].aiding", folder)
+        else:
+            out[lab] = common
+    return out
 
 
 def _parse_scenarios(raw, folder):
@@ -567,6 +598,7 @@ def _build(d, source, folder) -> Study:
     name = _name(d.get("name", default_name), "name")
     description = _string(d.get("description", ""), "description")
     scenarios = _parse_scenarios(d.get("scenarios"), folder)
+    aiding = _parse_aiding(d, d.get("scenarios"), list(scenarios), folder)
     base_times = _times(d["times_s"], "times_s") if "times_s" in d else None
     per = _table(d.get("scenario_times", {}), "scenario_times")
     for k in per:
@@ -628,7 +660,7 @@ def _build(d, source, folder) -> Study:
         raise CovanaTypeError(f"sweep: expected a [sweep] table or [[sweep]] tables, found {_show(raw_sw)}")
     return Study(name=name, description=description, source=source, scenarios=scenarios, times=times,
                  quantities=quantities, rank_by=rank_by, sensors=sensors, requirements=reqs, costs=costs,
-                 sweeps=sweeps, allocate=alloc, dt_s=dt_s, baro_tau_s=baro_tau_s)
+                 sweeps=sweeps, allocate=alloc, dt_s=dt_s, baro_tau_s=baro_tau_s, aiding=aiding)
 
 
 def load_study(path) -> Study:

@@ -78,7 +78,8 @@ def check(study, *, sensors=None, bounds: bool = False):
     sensors : dict label -> SensorModel, optional
         Sensors to check instead of the study's (each label selects the
         requirements that apply to it; e.g. an allocated sensor under the
-        label it re-specifies).
+        label it re-specifies).  On an aided scenario the filter stays designed
+        for the study's sensor of that label (as the allocation assumed).
     bounds : bool
         Add the column ``bound`` (the allocation's conservative linear bound).
 
@@ -105,7 +106,8 @@ def check(study, *, sensors=None, bounds: bool = False):
             if sensors is None:
                 a = study.analysis(scen, sens)
             else:
-                a = study.analyse(scen, sensors[sens])
+                # an aided scenario keeps the filter designed for the study's own sensor of that label
+                a = study.analyse(scen, sensors[sens], design_sensor=study.sensors.get(sens))
             Y = output_covariance(a)
             sv = source_variances(a, by="group")
             for r in reqs:

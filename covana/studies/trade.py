@@ -282,7 +282,8 @@ def sweep_from_analysis(analysis, parameter: str, values, *, quantity: str = "ho
 
 
 def sweep(path, sensor, parameter: str, values, *, quantity: str = "horiz_m", statistic=None, time_s=None,
-          pattern: str = "isotropic", model=None, tau_s=None, analysis=None, dt_s=None, baro="default"):
+          pattern: str = "isotropic", model=None, tau_s=None, analysis=None, dt_s=None, baro="default",
+          aiding=None):
     """The error against one term's 1-sigma on a path: at most one propagation.
 
     Parameters
@@ -332,7 +333,15 @@ def sweep(path, sensor, parameter: str, values, *, quantity: str = "horiz_m", st
         if changed or not np.any(noise.sigma > 0) or (pattern == "isotropic" and uneven):
             reference = with_isotropic(sensor, parameter, 1.0, model=model if changed else None, tau_s=tau_s)
     if reference is not None or analysis is None:
-        analysis = analyse(path, reference or sensor, times_s=[time_s], dt_s=dt_s, baro=baro, include_zero=True)
+        if aiding is not None:
+            # the filter's design stays that of the sensor itself (its tuning); only the truth is swept
+            from covana.aided.closed_loop import analyse_aided
+
+            analysis = analyse_aided(path, reference or sensor, aiding.designed_for(sensor),
+                                     times_s=[time_s], dt_s=dt_s, baro=baro)
+        else:
+            analysis = analyse(path, reference or sensor, times_s=[time_s], dt_s=dt_s, baro=baro,
+                               include_zero=True)
     df = sweep_from_analysis(analysis, parameter, values, quantity=quantity, statistic=statistic, time_s=time_s,
                              pattern=pattern)
     if reference is not None and is_stochastic(parameter):
@@ -354,7 +363,7 @@ def study_sweep(study, spec):
     df = sweep(path, study.sensors[spec.sensor], spec.parameter, spec.values, quantity=spec.quantity,
                statistic=spec.statistic, time_s=spec.time_s, pattern=spec.pattern, model=spec.model,
                tau_s=spec.tau_s, analysis=study.analysis(spec.scenario, spec.sensor), dt_s=study.dt_s,
-               baro=study.baro(path))
+               baro=study.baro(path), aiding=study.aiding.get(spec.scenario))
     df["scenario"] = spec.scenario
     df["sensor"] = spec.sensor
     limits = []
