@@ -151,3 +151,24 @@ def test_propagate_writes_true_design_and_ratio(tmp_path):
     s = df.pos_n_m.to_numpy()
     k = np.flatnonzero((t > 100) & (t < 200) & (np.abs(t % 1 - 0.5) < 1e-9))
     assert np.all(s[k] > s[k - 1]) and np.all(s[k] > s[k + 1])
+
+
+def test_validate_with_aiding_runs_the_filter_in_the_loop():
+    """`validate --aiding`: a small EKF-in-the-loop campaign, consistent with the true covariance
+    (the statistics are proven in tests/test_montecarlo_aided.py); the table shows the design
+    sigma beside it, and the JSON carries both."""
+    import json
+
+    r = _run("validate", "flight", "--imu", "nav-rlg", "--runs", "12", "--times", "300,360", "--rate-hz", "25",
+             "--workers", "1", "--format", "json", "--aiding", str(EXAMPLES / "aiding-gnss-outage.toml"))
+    assert r.returncode == 0, r.stderr
+    recs = json.loads(r.stdout)
+    q = {(x["quantity"], x["time_s"]): x for x in recs}
+    assert q[("pos_n_m", 360.0)]["consistent"] and q[("pos_n_m", 360.0)]["design_sigma"] > 0
+    assert ("gyro.bias.x_deg_per_h", 300.0) in q
+
+
+def test_validate_aiding_refuses_the_scheduler():
+    r = _run("validate", "flight", "--imu", "nav-rlg", "--runs", "4", "--scheduler", "tcp://127.0.0.1:8786",
+             "--aiding", str(EXAMPLES / "aiding-gnss-outage.toml"))
+    assert r.returncode == 2 and "--scheduler: not available with --aiding" in r.stderr

@@ -268,13 +268,14 @@ def cmd_response(args) -> int:
 
 
 def cmd_budget(args) -> int:
+    from covana.aided.tables import with_design_rows
     from covana.lincov.budget import budget
 
     a = _analyse(args, args.times)
     df = budget(a, by=args.by)
     aided = hasattr(a, "design_sigma")
     if aided:
-        df = _with_design_rows(a, df)
+        df = with_design_rows(a, df)
     if args.format == "table":
         from covana.lincov.budget import budget_table
 
@@ -289,22 +290,6 @@ def cmd_budget(args) -> int:
     else:
         _emit(df, args.format)
     return 0
-
-
-def _with_design_rows(a, df):
-    """The budget of an aided analysis with the rows ``design`` (the filter's own 1-sigma) and
-    ``ratio`` (true total / design) after ``total``."""
-    import pandas as pd
-
-    design = a.design_sigma()
-    total = df[df.source == "total"]
-    rows = []
-    for _, r in total.iterrows():
-        k = int(np.argmin(np.abs(design.time_s.to_numpy() - r.time_s)))
-        d = float(design[r.quantity].iloc[k])
-        rows.append(("design", r.quantity, r.time_s, d, np.nan))
-        rows.append(("ratio", r.quantity, r.time_s, r.sigma / d if d > 0 else np.nan, np.nan))
-    return pd.concat([df, pd.DataFrame(rows, columns=df.columns)], ignore_index=True)
 
 
 def cmd_propagate(args) -> int:
@@ -422,6 +407,8 @@ def cmd_validate(args) -> int:
     sensor = load_sensor(args.imu)
     baro = _baro(args, path)
     _check_analysis(args, path, sensor, len(times), option="--times", baro=baro)
+    if getattr(args, "aiding", None) is not None:
+        return _validate_aided(args, sensor, times)
     campaign = Campaign(args.scenario, sensor, tuple(times), rate_hz=args.rate_hz,
                         baro_tau_s=None if args.no_baro else args.baro_tau_s)
     result = _run_campaign(args, campaign)
@@ -442,6 +429,50 @@ def cmd_validate(args) -> int:
                          "consistent"]].to_string(index=False))
             print("\nNEES (chi-square bounds)")
             print(ne.to_string(index=False))
+    return 0 if bool(table.consistent.all()) and bool(ne.consistent.all()) else 1
+
+
+def _validate_aided(args, sensor, times) -> int:
+    """``validate --aiding``: the EKF in the loop against the true (and design) covariance."""
+    import json
+
+    from covana.montecarlo.aided_campaign import aided_analysis, run_aided_campaign, validate_aided
+    from covana.montecarlo.campaign import nees
+
+    for flag, value in (("--scheduler", args.scheduler), ("--checkpoint", args.checkpoint)):
+        if value is not None:
+            raise CovanaValueError(f"{flag}: not available with --aiding yet (the aided campaign runs on local "
+                                   f"processes, --workers)")
+    aiding = _aiding(args)
+    result = run_aided_campaign(args.scenario, sensor, aiding, times, args.runs, seed=args.seed,
+                                rate_hz=args.rate_hz, workers=args.workers,
+                                baro_tau_s=None if args.no_baro else args.baro_tau_s,
+                                duration_s=float(max(times)))  # the 41 h stationary scenario: only to the last time
+    a = aided_analysis(result)
+    _euler_note(a)
+    table = validate_aided(result, a, confidence=args.confidence)
+    design = validate_aided(result, a, design=True, confidence=args.confidence)
+    ne = nees(result, a, confidence=args.confidence)
+    cols = ["quantity", "time_s", "predicted_sigma", "sample_sigma", "ratio", "ratio_ci_low", "ratio_ci_high",
+            "consistent"]
+    if args.format == "json":
+        out = table[cols].to_dict(orient="records")
+        for rec, d in zip(out, design.to_dict(orient="records")):
+            rec["design_sigma"], rec["design_consistent"] = d["predicted_sigma"], d["consistent"]
+        print(json.dumps(out, indent=1))
+    else:
+        show = table[cols].copy()
+        show.insert(3, "design_sigma", design.predicted_sigma.to_numpy())
+        show["design_consistent"] = design.consistent.to_numpy()
+        with _pd_display():
+            print(f"Monte Carlo {args.runs} runs (seed {args.seed}) of {args.scenario} with {args.imu} and "
+                  f"{aiding.name} (EKF in the loop) against the filter's true covariance, "
+                  f"{100 * args.confidence:g} % intervals; design_sigma: what the filter believes")
+            print(show.to_string(index=False))
+            print("\nNEES against the true covariance (chi-square bounds)")
+            print(ne.to_string(index=False))
+            n_bad = int((~design.consistent).sum())
+            print(f"\nagainst the design covariance: {len(design) - n_bad} of {len(design)} checks consistent")
     return 0 if bool(table.consistent.all()) and bool(ne.consistent.all()) else 1
 
 

@@ -144,6 +144,9 @@ def build_parser() -> opt.OneLineParser:
                    help="Dask distributed scheduler address, tcp://host:port")
     p.add_argument("--scheduler-timeout-s", type=opt.positive("--scheduler-timeout-s"), default=None,
                    help="how long to wait for the scheduler (default: dask's connect timeout, 30 s)")
+    p.add_argument("--aiding", metavar="FILE.toml", default=None,
+                   help="aiding file: the nonlinear navigator with an error-state EKF in the loop (feedback), "
+                        "against the filter's true covariance (and the design one); docs/aiding.md")
     p.add_argument("--checkpoint", default=None, metavar="DIR",
                    help="keep finished chunks in DIR and resume an interrupted campaign from them")
     p.add_argument("--format", choices=("table", "json"), default="table")
