@@ -45,7 +45,7 @@ import numpy as np
 from covana.errors import CovanaTypeError, CovanaValueError
 from covana.lincov.propagate import QUANTITIES
 from covana.montecarlo.consistency import DEFAULT_CONFIDENCE, NEES_BLOCKS, compare, nees
-from covana.montecarlo.noise import block_bytes, noise_blocks
+from covana.montecarlo.noise import block_bytes, noise_terms
 from covana.montecarlo.noise import sample_process as _process  # noqa: F401  (the tests' name)
 
 #: Runs per chunk (fixed: it defines how the seed is split).
@@ -200,23 +200,52 @@ def _sample_chunk(campaign: Campaign, seed_seq, n_runs: int, dtheta, dv, h_baro,
     st = _setup(campaign)
     src = st.sources
     values = rng.standard_normal((n_runs, src.n_params)) * src.sigma[None, :]
-    dtheta[...], dv[...] = corrupt_increments(st.imu, src, values)
+    corrupt_increments(st.imu, src, values, out=(dtheta, dv))
     K = dtheta.shape[0]
     if h_baro is not None:
         h_baro[...] = baro_altitude(st.h_m, src, values)
     for j_src, noise in enumerate(src.noise):
-        for kind, k0, x in noise_blocks(rng, noise, K, n_runs, st.imu.dt_s, initial=True):
+        keep = None if keep_b is None else keep_b.get(j_src)
+        if keep is not None:
+            keep[...] = 0.0  # the contributions of noise_terms add up from zero
+        targets = _noise_targets(noise.channels, dtheta, dv, h_baro)
+        want_b = keep is not None or any(kind == "b" for kind, _, _ in targets)
+        for kind, k0, x in noise_terms(rng, noise, K, n_runs, st.imu.dt_s, initial=True, want_b=want_b):
             k1 = k0 + len(x)
-            if keep_b is not None and kind == "b" and j_src in keep_b:
-                keep_b[j_src][k0:k1] = x
-            for c_i, c in enumerate(noise.channels):
-                if kind == "I" and c < 3:
-                    dtheta[k0:k1, :, c] += x[:, :, c_i]
-                elif kind == "I" and c < 6:
-                    dv[k0:k1, :, c - 3] += x[:, :, c_i]
-                elif kind == "b" and c >= 6 and h_baro is not None:
-                    h_baro[k0:k1] += x[:, :, c_i]
+            if kind == "b" and keep is not None:
+                keep[k0:k1] += x
+            for t_kind, arr, sel in targets:
+                if t_kind == kind:
+                    arr[k0:k1, :, sel[0]] += x[:, :, sel[1]]
     return values
+
+
+def _noise_targets(channels, dtheta, dv, h_baro):
+    """Where a noise source's channels go: (kind, array (K or K+1, n, c), (its columns, the
+    source's)) -- integrals of the gyro (0-2) and accelerometer (3-5) channels into the
+    increments, process values of the others into the baro altitude -- one
+    slice per target (a basic slice when the columns are consecutive)."""
+    groups = {}
+    for c_i, c in enumerate(channels):
+        if c < 3:
+            groups.setdefault(("I", 0), []).append((c, c_i))
+        elif c < 6:
+            groups.setdefault(("I", 1), []).append((c - 3, c_i))
+        elif h_baro is not None:
+            groups.setdefault(("b", 2), []).append((0, c_i))
+    out = []
+    for (kind, t), pairs in groups.items():
+        arr = (dtheta, dv, None if h_baro is None else h_baro[..., None])[t]
+        cols, src_cols = [p[0] for p in pairs], [p[1] for p in pairs]
+        if t == 2:  # one baro column: each channel added in turn
+            out += [(kind, arr, (slice(0, 1), slice(ci, ci + 1))) for ci in src_cols]
+            continue
+        if cols == list(range(cols[0], cols[0] + len(cols))) and \
+                src_cols == list(range(src_cols[0], src_cols[0] + len(cols))):
+            out.append((kind, arr, (slice(cols[0], cols[0] + len(cols)), slice(src_cols[0], src_cols[0] + len(cols)))))
+        else:
+            out += [(kind, arr, (slice(c, c + 1), slice(ci, ci + 1))) for c, ci in pairs]
+    return out
 
 
 def run_chunks(campaign: Campaign, seed_seqs, sizes, *, history: dict | None = None) -> list:

@@ -52,6 +52,7 @@ point: ``dL = dN / (R_N + h)``, ``dlambda = dE / ((R_E + h) cos L)``,
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from covana.nav.earth import WGS84, Ellipsoid
@@ -185,8 +186,30 @@ def _signal_integrals(imu, products: str) -> np.ndarray:
     return I
 
 
+@numba.njit(cache=True, nogil=True)
+def _apply_errors(I, AV, dtheta0, dv0, dtheta, dv):
+    """dtheta[k, n, c] = sum_s I[k, s] AV[s, n, c] + dtheta0[k, c] (and dv with AV[..., 3 + c]),
+    summed over s in order (the arithmetic of ``einsum("ks,snc->knc")`` plus the ideal);
+    AV (S, N, 6) contiguous."""
+    K, S = I.shape
+    N = AV.shape[1]
+    M = AV.reshape(S, N * 6)
+    acc = np.empty(N * 6)
+    for k in range(K):
+        acc[:] = 0.0
+        for s in range(S):
+            Iks = I[k, s]
+            for j in range(N * 6):
+                acc[j] += Iks * M[s, j]
+        for n in range(N):
+            for c in range(3):
+                dtheta[k, n, c] = acc[6 * n + c] + dtheta0[k, c]
+                dv[k, n, c] = acc[6 * n + 3 + c] + dv0[k, c]
+
+
 # -- public API ----------------------------------------------------------------------
-def corrupt_increments(imu, sources, values, *, products: str = "quadratic") -> tuple[np.ndarray, np.ndarray]:
+def corrupt_increments(imu, sources, values, *, products: str = "quadratic",
+                       out: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Measured angle and velocity increments: the true ones plus the errors of eqs. 22-23.
 
     Parameters
@@ -206,6 +229,9 @@ def corrupt_increments(imu, sources, values, *, products: str = "quadratic") -> 
         quadratic through the two sample values and the mean (exact for
         quadratic signals; default), or the product of the interval means
         (O(dt^2) over a fixed time).  See the module docstring.
+    out : (dtheta_b, dv_b) arrays of shape (K, N, 3), optional
+        Written in place (views of a larger batch may be given) and returned;
+        values must then be (N, P).
 
     Returns
     -------
@@ -225,15 +251,17 @@ def corrupt_increments(imu, sources, values, *, products: str = "quadratic") -> 
     V, batched = _values(values, sources)
     I = _signal_integrals(imu, products)
     A = signal_basis(sources)
+    K, N = I.shape[0], V.shape[0]
+    if out is None:
+        out = (np.empty((K, N, 3)), np.empty((K, N, 3)))
+    elif not batched or any(np.shape(o) != (K, N, 3) for o in out):
+        raise CovanaValueError(f"out: expected two arrays of shape ({K}, {N}, 3) with values (N, P), "
+                               f"found {[np.shape(o) for o in out]} with values {np.shape(values)}")
     AV = np.einsum("scp,np->snc", A[:, 0:6, :], V)  # (10, N, 6): per-signal error of each realisation
-    # the outputs are the only (K, N, 3) arrays made (the navigator takes them as they are)
-    dtheta = np.einsum("ks,snc->knc", I, AV[..., 0:3])
-    dtheta += np.asarray(imu.dtheta_b, dtype=float)[:, None, :]
-    dv = np.einsum("ks,snc->knc", I, AV[..., 3:6])
-    dv += np.asarray(imu.dv_b, dtype=float)[:, None, :]
+    _apply_errors(I, np.ascontiguousarray(AV), np.asarray(imu.dtheta_b, dtype=float), np.asarray(imu.dv_b, dtype=float), out[0], out[1])
     if not batched:
-        return dtheta[:, 0, :], dv[:, 0, :]
-    return dtheta, dv
+        return out[0][:, 0, :], out[1][:, 0, :]
+    return out
 
 
 def initial_errors(sources, values) -> np.ndarray:

@@ -16,10 +16,24 @@ Gauss-Markov process started in its stationary distribution the initial value
 is drawn *after* every innovation of the source (the order of the original
 single draw): the generator is run past the innovations once, the initial
 value drawn, and then rewound to redraw them block by block.
+
+Speed: the shaping of a block (the pair factor times the draws, the recursion
+of the process value, its integral) is one compiled loop
+(:func:`_shape_block`, numba), the same arithmetic in the same order as the
+numpy expression and ``scipy.signal.lfilter`` of a first-order recursion it
+replaces, so the numbers are unchanged bit for bit.  The campaign does not
+need the values themselves, only their sum into the increments:
+:func:`noise_terms` yields *additive* contributions and, for the stationary
+Gauss-Markov start, draws the innovations once (not twice): the process is
+linear, so its response to the initial value, ``phi^k b0``, is added after
+b0 is drawn.  The draws are the same numbers in the same order; the sums
+differ from :func:`noise_blocks` by round-off (the product ``phi^k`` against
+k repeated multiplications: relative 1e-16 k of the b0 term).
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 #: Normal draws per block of a noise source's innovations (2 MiB of them).
@@ -70,6 +84,54 @@ def _spans(n: int, per: int):
     return [(k0, min(n, k0 + per)) for k0 in range(0, n, per)]
 
 
+@numba.njit(cache=True, nogil=True)
+def _shape_block(z, L, phi, a, prev, I_out, b_out):
+    """One block of a shaped source: z (B, N, r, 2) draws, L (r, 2, 2) the pair factors,
+    prev (N, r) the process value at the block's first sample (updated to its last+1).
+
+    ``w, e = L z``; ``I_k = a b_k + e_k``, ``b_k+1 = w_k + phi b_k`` into I_out, b_out (B, N, r)."""
+    B, N, r = z.shape[0], z.shape[1], z.shape[2]
+    for k in range(B):
+        for n in range(N):
+            for i in range(r):
+                z0 = z[k, n, i, 0]
+                z1 = z[k, n, i, 1]
+                w = L[i, 0, 0] * z0 + L[i, 0, 1] * z1
+                e = L[i, 1, 0] * z0 + L[i, 1, 1] * z1
+                bk = prev[n, i]
+                I_out[k, n, i] = a * bk + e
+                y = w + phi * bk
+                b_out[k, n, i] = y
+                prev[n, i] = y
+
+
+def _shaping(src, dt):
+    r = len(src.channels)
+    q = np.broadcast_to(np.asarray(src.q, dtype=float), (r,))
+    phi, a, cov = _shaping_discrete(src.model, src.tau_s, q, dt)
+    return r, q, float(phi), float(a), _pair_factor(cov)
+
+
+def _white(rng, r, q, K, N, dt):
+    per = max(1, NOISE_BLOCK_VALUES // (N * r))
+    for k0, k1 in _spans(K, per):
+        yield "I", k0, rng.standard_normal((k1 - k0, N, r)) * np.sqrt(q * dt)
+    for k0, k1 in _spans(K + 1, per):
+        yield "b", k0, rng.standard_normal((k1 - k0, N, r)) * np.sqrt(q / dt)
+
+
+def _shaped(rng, spans, N, r, phi, a, L, prev):
+    """The blocks of a shaped source from the process value ``prev`` at sample 0 (updated)."""
+    for k0, k1 in spans:
+        z = rng.standard_normal((k1 - k0, N, r, 2))
+        I_blk = np.empty((k1 - k0, N, r))
+        b_blk = np.empty((k1 - k0, N, r))
+        _shape_block(z, L, phi, a, prev, I_blk, b_blk)
+        del z
+        yield "I", k0, I_blk
+        yield "b", k0 + 1, b_blk
+
+
 def noise_blocks(rng, src, K: int, N: int, dt: float, *, initial: bool):
     """Sample a noise source block by block, in the order of the generator's draws.
 
@@ -78,19 +140,11 @@ def noise_blocks(rng, src, K: int, N: int, dt: float, *, initial: bool):
     at the samples (of the K+1), each of shape (len, N, r).  Together they are the
     ``(b, I)`` of :func:`sample_process`.
     """
-    from scipy.signal import lfilter
-
-    r = len(src.channels)
-    q = np.broadcast_to(np.asarray(src.q, dtype=float), (r,))
     if src.model == "white":
-        per = max(1, NOISE_BLOCK_VALUES // (N * r))
-        for k0, k1 in _spans(K, per):
-            yield "I", k0, rng.standard_normal((k1 - k0, N, r)) * np.sqrt(q * dt)
-        for k0, k1 in _spans(K + 1, per):
-            yield "b", k0, rng.standard_normal((k1 - k0, N, r)) * np.sqrt(q / dt)
+        r = len(src.channels)
+        yield from _white(rng, r, np.broadcast_to(np.asarray(src.q, dtype=float), (r,)), K, N, dt)
         return
-    phi, a, cov = _shaping_discrete(src.model, src.tau_s, q, dt)
-    L = _pair_factor(cov)
+    r, q, phi, a, L = _shaping(src, dt)
     spans = _spans(K, max(1, NOISE_BLOCK_VALUES // (2 * N * r)))
     b0 = np.zeros((N, r))
     after = None
@@ -103,23 +157,36 @@ def noise_blocks(rng, src, K: int, N: int, dt: float, *, initial: bool):
         after = bits.state
         bits.state = start
     yield "b", 0, b0[None]
-    zi = np.zeros((1, N, r))
-    prev = b0
-    for k0, k1 in spans:
-        z = rng.standard_normal((k1 - k0, N, r, 2))
-        we = np.einsum("rij,...rj->...ri", L, z)
-        del z
-        x = we[..., 0].copy()
-        if k0 == 0:
-            x[0] += phi * b0
-        y, zi = lfilter([1.0], [1.0, -phi], x, axis=0, zi=zi)
-        del x
-        b_from = np.concatenate([prev[None], y[:-1]])  # b[k0:k1]
-        yield "I", k0, a * b_from + we[..., 1]
-        yield "b", k0 + 1, y
-        prev = y[-1]
+    yield from _shaped(rng, spans, N, r, phi, a, L, b0.copy())
     if after is not None:
         rng.bit_generator.state = after
+
+
+def noise_terms(rng, src, K: int, N: int, dt: float, *, initial: bool, want_b: bool = True):
+    """Additive contributions to a noise source's (b, I), in the order of the generator's draws.
+
+    Yields ``(kind, k0, x)`` as :func:`noise_blocks`, but a span may be yielded more
+    than once: the sum of its contributions (from zero) is the value of
+    :func:`noise_blocks` (to round-off, see the module docstring), with the same
+    draws.  ``want_b=False`` leaves out the contributions to b that are not
+    draws themselves (the response to the initial value), for a consumer that
+    only needs I.
+    """
+    if src.model == "white" or not (src.model == "gauss-markov" and initial):
+        yield from noise_blocks(rng, src, K, N, dt, initial=initial)
+        return
+    r, q, phi, a, L = _shaping(src, dt)
+    per = max(1, NOISE_BLOCK_VALUES // (2 * N * r))
+    # the innovations with b0 = 0, then b0 (drawn after them, as noise_blocks does) ...
+    yield from _shaped(rng, _spans(K, per), N, r, phi, a, L, np.zeros((N, r)))
+    b0 = rng.standard_normal((N, r)) * np.broadcast_to(src.sigma, (r,))
+    # ... and the process's response to it: b_k += phi^k b0, I_k += a phi^k b0
+    for k0, k1 in _spans(K + 1, max(1, NOISE_BLOCK_VALUES // (N * r))):
+        pk = np.power(phi, np.arange(k0, k1, dtype=float))[:, None, None]
+        if k0 < K:
+            yield "I", k0, (a * pk[:K - k0]) * b0
+        if want_b:
+            yield "b", k0, pk * b0
 
 
 def sample_process(rng, src, K: int, N: int, dt: float, *, initial: bool):
@@ -139,4 +206,4 @@ def sample_process(rng, src, K: int, N: int, dt: float, *, initial: bool):
     return b, I
 
 
-__all__ = ["NOISE_BLOCK_VALUES", "block_bytes", "noise_blocks", "sample_process"]
+__all__ = ["NOISE_BLOCK_VALUES", "block_bytes", "noise_blocks", "noise_terms", "sample_process"]

@@ -93,6 +93,7 @@ from covana.nav.baro import BaroLoop, _check_baro
 from covana.nav.earth import WGS84, Ellipsoid, check_ellipsoid
 from covana.nav.limits import as_float, as_float_array
 from covana.nav.state import NavHistory, NavState
+from covana.nav.strapdown_kernel import earth_constants, nav_step, run_block
 
 __all__ = ["BLOCK_STEPS", "BaroLoop", "NavHistory", "NavRates", "NavState", "nav_rates", "navigate"]
 
@@ -101,6 +102,9 @@ __all__ = ["BLOCK_STEPS", "BaroLoop", "NavHistory", "NavRates", "NavState", "nav
 #: that a block holds at most ``_BLOCK_VALUES`` steps x realisations.
 BLOCK_STEPS = 2048
 _BLOCK_VALUES = 1 << 18
+#: Integrate in compiled code (:mod:`covana.nav.strapdown_kernel`); False takes the reference
+#: path, the loop over time in Python (tests compare the two).
+_COMPILED = True
 
 # the checks of every argument (one definition each, shared with covana.nav.baro and covana.nav.state)
 _float_array = as_float_array
@@ -208,124 +212,151 @@ def _body_terms(dth, dv, dth_prev, dv_prev, coning: bool, sculling: bool) -> np.
     return np.concatenate([frames.rotvec_to_quat(alpha), u], axis=-1)
 
 
-def _make_step(dt: float, earth: Ellipsoid, baro: BaroLoop | None, scalar: bool):
-    """The navigation-frame step as a closure over the constants.
-
-    The same code runs on Python floats (N = 1, fast) and on numpy arrays of
-    shape (N,).
-    """
-    if scalar:
-        sin, cos = math.sin, math.cos
-
-        def terms(lat, h):
-            R_N, R_E = earth.radii(lat)
-            return float(R_N), float(R_E), float(earth.gravity(lat, h))
-    else:
-        sin, cos = np.sin, np.cos
-
-        def terms(lat, h):
-            R_N, R_E = earth.radii(lat)
-            return R_N, R_E, earth.gravity(lat, h)
-
-    om = earth.omega_ie
-    hdt = 0.5 * dt
+def _make_step(dt: float, earth: Ellipsoid, baro: BaroLoop | None):
+    """The navigation-frame step of the reference path: :func:`covana.nav.strapdown_kernel.nav_step`
+    uncompiled, as a closure over the constants (on Python floats for N = 1, else on numpy
+    arrays of shape (N,))."""
+    ec = earth_constants(earth)
     use_baro = baro is not None
     k1, k2, k3 = (baro.k1, baro.k2, baro.k3) if use_baro else (0.0, 0.0, 0.0)
 
-    def step(L, lam, h, vN, vE, vD, q0, q1, q2, q3, ac, a0, a1, a2, a3, ux, uy, uz, hb0, hb1):
-        # specific-force increment in n(k): w = C_nb(k) u  (q u q*)
-        tx = 2.0 * (q2 * uz - q3 * uy)
-        ty = 2.0 * (q3 * ux - q1 * uz)
-        tz = 2.0 * (q1 * uy - q2 * ux)
-        wN = ux + q0 * tx + q2 * tz - q3 * ty
-        wE = uy + q0 * ty + q3 * tx - q1 * tz
-        wD = uz + q0 * tz + q1 * ty - q2 * tx
-
-        # -- predictor: Euler step from t_k ---------------------------------
-        R_N, R_E, g = terms(L, h)
-        sL = sin(L)
-        cL = cos(L)
-        rn = R_N + h
-        re = R_E + h
-        oN = om * cL + vE / re                  # omega_in_n = omega_ie_n + omega_en_n
-        oE = -vN / rn
-        oD = -om * sL - vE * sL / (cL * re)
-        cN = oN + om * cL                       # 2 omega_ie_n + omega_en_n
-        cD = oD - om * sL
-        xN = oN * dt
-        xE = oE * dt
-        xD = oD * dt
-        aN = cD * vE - oE * vD                  # -(c x v) + g_n
-        aE = cN * vD - cD * vN
-        aD = g + oE * vN - cN * vE
-        hd = -vD
-        if use_baro:
-            e = h - hb0
-            aD = aD + k2 * e + ac
-            hd = hd - k1 * e
-            acm = ac + hdt * k3 * e
-        else:
-            acm = ac
-        vNp = vN + wN - 0.5 * (xE * wD - xD * wE) + aN * dt
-        vEp = vE + wE - 0.5 * (xD * wN - xN * wD) + aE * dt
-        vDp = vD + wD - 0.5 * (xN * wE - xE * wN) + aD * dt
-        # midpoint state
-        Lm = L + hdt * vN / rn
-        hm = h + hdt * hd
-        vNm = 0.5 * (vN + vNp)
-        vEm = 0.5 * (vE + vEp)
-        vDm = 0.5 * (vD + vDp)
-
-        # -- corrector: everything at the midpoint -----------------------------
-        R_N, R_E, g = terms(Lm, hm)
-        sL = sin(Lm)
-        cL = cos(Lm)
-        rn = R_N + hm
-        re = R_E + hm
-        oN = om * cL + vEm / re
-        oE = -vNm / rn
-        oD = -om * sL - vEm * sL / (cL * re)
-        cN = oN + om * cL
-        cD = oD - om * sL
-        xN = oN * dt
-        xE = oE * dt
-        xD = oD * dt
-        aN = cD * vEm - oE * vDm
-        aE = cN * vDm - cD * vNm
-        aD = g + oE * vNm - cN * vEm
-        if use_baro:
-            e = hm - 0.5 * (hb0 + hb1)
-            aD = aD + k2 * e + acm
-            ac = ac + dt * k3 * e
-            h_loop = k1 * e * dt
-        vN1 = vN + wN - 0.5 * (xE * wD - xD * wE) + aN * dt
-        vE1 = vE + wE - 0.5 * (xD * wN - xN * wD) + aE * dt
-        vD1 = vD + wD - 0.5 * (xN * wE - xE * wN) + aD * dt
-        L1 = L + hdt * (vN + vN1) / rn
-        lam1 = lam + hdt * (vE + vE1) / (re * cL)
-        h1 = h - hdt * (vD + vD1)
-        if use_baro:
-            h1 = h1 - h_loop
-
-        # -- attitude: q(-xi) * q * q(alpha) -----------------------------------------
-        p0 = q0 * a0 - q1 * a1 - q2 * a2 - q3 * a3
-        p1 = q0 * a1 + q1 * a0 + q2 * a3 - q3 * a2
-        p2 = q0 * a2 - q1 * a3 + q2 * a0 + q3 * a1
-        p3 = q0 * a3 + q1 * a2 - q2 * a1 + q3 * a0
-        x2 = xN * xN + xE * xE + xD * xD
-        c = 1.0 - x2 * (0.125 - x2 * (1.0 / 384.0 - x2 / 46080.0))      # cos(x/2)
-        s = 0.5 - x2 * (1.0 / 48.0 - x2 * (1.0 / 3840.0 - x2 / 645120.0))  # sin(x/2)/x
-        b1 = -s * xN
-        b2 = -s * xE
-        b3 = -s * xD
-        r0 = c * p0 - b1 * p1 - b2 * p2 - b3 * p3
-        r1 = c * p1 + b1 * p0 + b2 * p3 - b3 * p2
-        r2 = c * p2 - b1 * p3 + b2 * p0 + b3 * p1
-        r3 = c * p3 + b1 * p2 - b2 * p1 + b3 * p0
-        inv = 1.0 / (r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3) ** 0.5
-        return (L1, lam1, h1, vN1, vE1, vD1, r0 * inv, r1 * inv, r2 * inv, r3 * inv, ac)
+    def step(*args):
+        return nav_step(*args, dt, ec, use_baro, k1, k2, k3)
 
     return step
+
+
+def _check_block(dth, dvb, b0, b1):
+    for name, arr in (("dtheta_b", dth), ("dv_b", dvb)):
+        if not np.all(np.isfinite(arr[b0:b1])):
+            bad = b0 + int(np.argmin(np.isfinite(arr[b0:b1]).reshape(b1 - b0, -1).all(axis=1)))
+            raise CovanaValueError(f"{name}: expected finite values, found NaN or inf at step {bad}")
+
+
+def _prev_increments(dth, dvb, n_steps):
+    # The two-sample terms of step 0 need the increment before it: the linear
+    # back-extrapolation 2 x_0 - x_1 makes them equal to the same terms
+    # formed from the pair (x_0, x_1), which is as accurate for a rate that
+    # is linear over [t_0, t_2] (with K = 1 they vanish).
+    if n_steps >= 2:
+        return 2.0 * dth[0] - dth[1], 2.0 * dvb[0] - dvb[1]
+    return (dth[0], dvb[0]) if n_steps else (None, None)
+
+
+def _block_steps(shared: bool, n: int) -> int:
+    return max(1, min(BLOCK_STEPS, _BLOCK_VALUES // (1 if shared else n)))
+
+
+def _integrate_compiled(initial, dth, dvb, hb, n_steps, stride, dt, earth, baro, coning, sculling, progress):
+    """The loop over time in compiled code (:func:`covana.nav.strapdown_kernel.run_block`),
+    block by block; returns the output fields (lat, lon, h, v, q, a_c)."""
+    n = initial.n
+    dth = dth.reshape(n_steps, -1, 3)
+    dvb = dvb.reshape(n_steps, -1, 3)
+    if dth.shape[1] != dvb.shape[1]:
+        dth, dvb = np.broadcast_arrays(dth, dvb)
+    shared = dth.shape[1] == 1
+    hb2 = np.zeros((n_steps + 1, 1)) if hb is None else hb.reshape(n_steps + 1, -1)
+    n_out = n_steps // stride + 1
+    lat_o, lon_o, h_o, ac_o = (np.empty((n_out, n)) for _ in range(4))
+    v_o = np.empty((n_out, n, 3))
+    q_o = np.empty((n_out, n, 4))
+    state = np.empty((n, 11))
+    state[:, 0], state[:, 1], state[:, 2] = initial.lat_rad, initial.lon_rad, initial.h_m
+    state[:, 3:6] = initial.v_n
+    state[:, 6:10] = initial.q_nb
+    state[:, 10] = initial.a_c
+    lat_o[0], lon_o[0], h_o[0], v_o[0], q_o[0], ac_o[0] = (state[:, 0], state[:, 1], state[:, 2], state[:, 3:6],
+                                                           state[:, 6:10], state[:, 10])
+    outs = (lat_o, lon_o, h_o, ac_o, v_o, q_o)
+    ec = earth_constants(earth)
+    use_baro = baro is not None
+    k1, k2, k3 = (baro.k1, baro.k2, baro.k3) if use_baro else (0.0, 0.0, 0.0)
+    dth_prev, dv_prev = _prev_increments(dth, dvb, n_steps)
+    block = _block_steps(shared, n)
+    for b0 in range(0, n_steps, block):
+        b1 = min(n_steps, b0 + block)
+        _check_block(dth, dvb, b0, b1)
+        run_block(state, dth[b0:b1], dvb[b0:b1], dth_prev, dv_prev, hb2[b0:b1 + 1] if use_baro else hb2[:1],
+                  use_baro, b0, stride, outs, dt, ec, k1, k2, k3, coning, sculling)
+        dth_prev, dv_prev = dth[b1 - 1], dvb[b1 - 1]
+        if progress is not None:
+            progress(b1, n_steps)
+    if progress is not None and n_steps == 0:
+        progress(0, 0)
+    return lat_o, lon_o, h_o, v_o, q_o, ac_o
+
+
+def _integrate_python(initial, dth, dvb, hb, n_steps, stride, dt, earth, baro, coning, sculling, progress):
+    """The reference path: the loop over time in Python, its body on the N realisations at
+    once (numpy arrays; Python floats for N = 1); returns the output fields."""
+    n = initial.n
+    scalar = n == 1
+    if scalar:
+        dth = dth.reshape(n_steps, 3)
+        dvb = dvb.reshape(n_steps, 3)
+    shared = dth.ndim == 2 and dvb.ndim == 2
+    if not shared:
+        dth, dvb = np.broadcast_arrays(dth.reshape(n_steps, -1, 3), dvb.reshape(n_steps, -1, 3))
+    if hb is None:
+        hb_rows = None
+    elif scalar or hb.ndim == 1:
+        hb_rows = hb.reshape(n_steps + 1, -1)[:, 0].tolist()
+    else:
+        hb_rows = hb
+
+    n_out = n_steps // stride + 1
+    init = (initial.lat_rad, initial.lon_rad, initial.h_m, *initial.v_n.T, *initial.q_nb.T, initial.a_c)
+    if scalar:
+        # rows of Python floats, split into the fields at the end (small)
+        buf = np.empty((n_out, 11))
+        state = tuple(float(x[0]) for x in init)
+        store = buf.__setitem__
+    else:
+        # written straight into the final layout (no copy of a large buffer)
+        lat_o, lon_o, h_o, ac_o = (np.empty((n_out, n)) for _ in range(4))
+        v_o = np.empty((n_out, n, 3))
+        q_o = np.empty((n_out, n, 4))
+        state = tuple(np.array(x, dtype=float) for x in init)
+
+        def store(j, s):
+            lat_o[j], lon_o[j], h_o[j] = s[0], s[1], s[2]
+            v = v_o[j]
+            v[:, 0], v[:, 1], v[:, 2] = s[3], s[4], s[5]
+            q = q_o[j]
+            q[:, 0], q[:, 1], q[:, 2], q[:, 3] = s[6], s[7], s[8], s[9]
+            ac_o[j] = s[10]
+    store(0, state)
+    step = _make_step(dt, earth, baro)
+
+    dth_prev, dv_prev = _prev_increments(dth, dvb, n_steps)
+    block = _block_steps(shared, n)
+    for b0 in range(0, n_steps, block):
+        b1 = min(n_steps, b0 + block)
+        _check_block(dth, dvb, b0, b1)
+        P = _body_terms(dth[b0:b1], dvb[b0:b1], dth_prev, dv_prev, coning, sculling)
+        dth_prev = dth[b1 - 1]
+        dv_prev = dvb[b1 - 1]
+        rows = P.tolist() if shared else np.ascontiguousarray(np.moveaxis(P, -1, 1))
+        k = b0
+        for r in rows:
+            if hb_rows is None:
+                state = step(*state, *r, 0.0, 0.0)
+            else:
+                state = step(*state, *r, hb_rows[k], hb_rows[k + 1])
+            k += 1
+            if k % stride == 0:
+                store(k // stride, state)
+        if progress is not None:
+            progress(b1, n_steps)
+    if progress is not None and n_steps == 0:
+        progress(0, 0)
+
+    if scalar:
+        lat_o, lon_o, h_o, ac_o = (buf[:, i, None].copy() for i in (0, 1, 2, 10))
+        v_o = buf[:, None, 3:6].copy()
+        q_o = buf[:, None, 6:10].copy()
+    return lat_o, lon_o, h_o, v_o, q_o, ac_o
 
 
 def navigate(
@@ -415,82 +446,11 @@ def navigate(
                 f"h_baro_m: expected shape ({n_steps + 1},) or ({n_steps + 1}, {n}) (K+1 samples, N), found {hb.shape}"
             )
 
-    scalar = n == 1
-    if scalar:
-        dth = dth.reshape(n_steps, 3)
-        dvb = dvb.reshape(n_steps, 3)
-    shared = dth.ndim == 2 and dvb.ndim == 2
-    if not shared:
-        dth, dvb = np.broadcast_arrays(dth.reshape(n_steps, -1, 3), dvb.reshape(n_steps, -1, 3))
-    if hb is None:
-        hb_rows = None
-    elif scalar or hb.ndim == 1:
-        hb_rows = hb.reshape(n_steps + 1, -1)[:, 0].tolist()
+    args = (initial, dth, dvb, hb, n_steps, stride, dt, earth, baro, bool(coning), bool(sculling), progress)
+    if _COMPILED and type(earth) is Ellipsoid:
+        lat_o, lon_o, h_o, v_o, q_o, ac_o = _integrate_compiled(*args)
     else:
-        hb_rows = hb
-
+        lat_o, lon_o, h_o, v_o, q_o, ac_o = _integrate_python(*args)
     n_out = n_steps // stride + 1
-    init = (initial.lat_rad, initial.lon_rad, initial.h_m, *initial.v_n.T, *initial.q_nb.T, initial.a_c)
-    if scalar:
-        # rows of Python floats, split into the fields at the end (small)
-        buf = np.empty((n_out, 11))
-        state = tuple(float(x[0]) for x in init)
-        store = buf.__setitem__
-    else:
-        # written straight into the final layout (no copy of a large buffer)
-        lat_o, lon_o, h_o, ac_o = (np.empty((n_out, n)) for _ in range(4))
-        v_o = np.empty((n_out, n, 3))
-        q_o = np.empty((n_out, n, 4))
-        state = tuple(np.array(x, dtype=float) for x in init)
-
-        def store(j, s):
-            lat_o[j], lon_o[j], h_o[j] = s[0], s[1], s[2]
-            v = v_o[j]
-            v[:, 0], v[:, 1], v[:, 2] = s[3], s[4], s[5]
-            q = q_o[j]
-            q[:, 0], q[:, 1], q[:, 2], q[:, 3] = s[6], s[7], s[8], s[9]
-            ac_o[j] = s[10]
-    store(0, state)
-    step = _make_step(dt, earth, baro, scalar)
-
-    # The two-sample terms of step 0 need the increment before it: the linear
-    # back-extrapolation 2 x_0 - x_1 makes them equal to the same terms
-    # formed from the pair (x_0, x_1), which is as accurate for a rate that
-    # is linear over [t_0, t_2] (with K = 1 they vanish).
-    if n_steps >= 2:
-        dth_prev = 2.0 * dth[0] - dth[1]
-        dv_prev = 2.0 * dvb[0] - dvb[1]
-    else:
-        dth_prev = dth[0] if n_steps else None
-        dv_prev = dvb[0] if n_steps else None
-    block = max(1, min(BLOCK_STEPS, _BLOCK_VALUES // (1 if shared else n)))
-    for b0 in range(0, n_steps, block):
-        b1 = min(n_steps, b0 + block)
-        for name, arr in (("dtheta_b", dth), ("dv_b", dvb)):
-            if not np.all(np.isfinite(arr[b0:b1])):
-                bad = b0 + int(np.argmin(np.isfinite(arr[b0:b1]).reshape(b1 - b0, -1).all(axis=1)))
-                raise CovanaValueError(f"{name}: expected finite values, found NaN or inf at step {bad}")
-        P = _body_terms(dth[b0:b1], dvb[b0:b1], dth_prev, dv_prev, bool(coning), bool(sculling))
-        dth_prev = dth[b1 - 1]
-        dv_prev = dvb[b1 - 1]
-        rows = P.tolist() if shared else np.ascontiguousarray(np.moveaxis(P, -1, 1))
-        k = b0
-        for r in rows:
-            if hb_rows is None:
-                state = step(*state, *r, 0.0, 0.0)
-            else:
-                state = step(*state, *r, hb_rows[k], hb_rows[k + 1])
-            k += 1
-            if k % stride == 0:
-                store(k // stride, state)
-        if progress is not None:
-            progress(b1, n_steps)
-    if progress is not None and n_steps == 0:
-        progress(0, 0)
-
-    if scalar:
-        lat_o, lon_o, h_o, ac_o = (buf[:, i, None].copy() for i in (0, 1, 2, 10))
-        v_o = buf[:, None, 3:6].copy()
-        q_o = buf[:, None, 6:10].copy()
     time_s = t0 + dt * (stride * np.arange(n_out))  # sample index times dt, for any stride
     return NavHistory(time_s=time_s, lat_rad=lat_o, lon_rad=lon_o, h_m=h_o, v_n=v_o, q_nb=q_o, a_c=ac_o)
