@@ -37,18 +37,16 @@ covariance is the filter's own P.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from covana.aided.design import FilterDesign, assumed_sensor, check_rates
-from covana.aided.riccati import joseph_update, propagate, symmetric
+from covana.aided.engine import _propagate
 from covana.errors import CovanaValueError
-from covana.lincov.discretize import van_loan
 from covana.lincov.error_model import BARO_STATE, INS_STATES
-from covana.lincov.propagate import (QUANTITIES, Analysis, _check_sources, _model_grid, _noise_augmented,
-                                     _noise_P0, _step_averages, check_model_step, default_model_step,
-                                     is_stationary, output_map)
+from covana.lincov.propagate import (QUANTITIES, Analysis, _check_sources, _model_grid, check_model_step,
+                                     default_model_step, is_stationary, output_map)
 from covana.nav.earth import WGS84, Ellipsoid
 from covana.sensors.sources import NoiseSource, SourceSet
 
@@ -109,23 +107,6 @@ class AidedAnalysis(Analysis):
             out[cols] = np.where(design[cols].to_numpy() > 0, true[cols].to_numpy() / design[cols].to_numpy(),
                                  np.nan)
         return out
-
-
-def _measurement_blocks(measurements, dt, n: int, na: int):
-    """Phi and Qd (K, M, na, na) of the measurement-noise sources at steps dt: identity and
-    zero, except a Gauss-Markov error's states (exp(-dt/tau), sigma^2 (1 - exp(-2 dt/tau)))."""
-    K, M = len(dt), len(measurements)
-    Phi = np.broadcast_to(np.eye(na), (K, M, na, na)).copy()
-    Qd = np.zeros((K, M, na, na))
-    for i, m in enumerate(measurements):
-        if m.tau_s is None:
-            continue
-        d = m.dim
-        r = n + np.arange(d)
-        a = np.exp(-dt / m.tau_s)
-        Phi[:, i, r, r] = a[:, None]
-        Qd[:, i, r, r] = (np.asarray(m.sigma) ** 2)[None, :] * (1.0 - a[:, None] ** 2)
-    return Phi, Qd
 
 
 def analyse_aided(path, sensor, aiding, *, times_s=None, dt_s: float | None = None, baro="default",
@@ -209,101 +190,13 @@ def analyse_aided(path, sensor, aiding, *, times_s=None, dt_s: float | None = No
         for k, gk in enumerate(g):
             due.setdefault(int(gk), []).append((i, Hm[k]))
 
-    noise = truth.noise
-    J, Mn, nf = len(noise), len(ms), design.n
-    na = n + 3
-    Jt = J + Mn
+    nf, n_out = design.n, len(out_idx)
     ref0 = path.evaluate(np.array([0.0]))
     lat0, h0, C0, e0 = float(ref0.lat_rad[0]), float(ref0.h_m[0]), ref0.C_nb[0], ref0.euler_rad[0]
-    # truth: sensitivities of the random constants and the joint covariances of the noises
-    S = truth.initial_state(lat0, h0, C0, e0, n, earth=earth)  # (n, P)
-    Z = np.zeros((nf, truth.n_params))
-    Pxx = np.zeros((Jt, na, na))
-    Pxx[:J] = _noise_P0(noise, n)
-    for i, m in enumerate(ms):
-        if m.tau_s is not None:
-            r = n + np.arange(m.dim)
-            Pxx[J + i, r, r] = np.asarray(m.sigma) ** 2
-    C = np.zeros((Jt, na, nf))
-    Pzz = np.zeros((Jt, nf, nf))
-    Pf = design.initial_covariance(lat0, h0, C0, e0, earth=earth)
-    # the truth's measurement of each joint source, per measurement: (d, na) maps and R
-    E = design.constant_map()
-    Mj = np.stack([design.noise_map(j, na) for j in range(J)]
-                  + [np.pad(np.eye(n), ((0, nf - n), (0, na - n))) for _ in ms]) if Jt else np.zeros((0, nf, na))
-    Mnav = np.zeros((nf, n))
-    Mnav[:n, :n] = np.eye(n)
-
-    n_out = len(out_idx)
-    S_out = np.zeros((n_out, nf, truth.n_params))
-    P_out = np.zeros((n_out, Jt, nf, nf))
-    Pd_out = np.zeros((n_out, nf, nf))
-
-    def record(k):
-        s = slot[k]
-        if s < 0:
-            return
-        S_out[s] = Mnav @ S + E - Z
-        MC = Mj @ C
-        P_out[s] = symmetric(Mj @ Pxx @ np.swapaxes(Mj, 1, 2) - MC - np.swapaxes(MC, 1, 2) + Pzz)
-        Pd_out[s] = Pf
-
-    def update(k):
-        nonlocal Z, Pxx, C, Pzz, Pf
-        for i, H_nav in due.get(k, ()):
-            m = ms[i]
-            d = m.dim
-            Hf = np.zeros((d, nf))
-            Hf[:, :n] = H_nav
-            Ra = np.diag(np.asarray(m.sigma_assumed) ** 2)
-            K, A, Pf = joseph_update(Pf, Hf, Ra)
-            Z = A @ Z + K @ (H_nav @ S)
-            Ha = np.zeros((Jt, d, na))
-            Ha[:J, :, :n] = H_nav
-            R = np.zeros((Jt, d, d))
-            if m.tau_s is None:
-                R[J + i] = np.diag(np.asarray(m.sigma) ** 2)
-            else:
-                Ha[J + i, :, n:n + d] = np.eye(d)
-            HC = Ha @ C  # (Jt, d, nf)
-            HP = Ha @ Pxx  # (Jt, d, na)
-            KHC_A = K @ HC @ A.T
-            Pzz = (A @ Pzz @ A.T + KHC_A + np.swapaxes(KHC_A, 1, 2)
-                   + K @ (HP @ np.swapaxes(Ha, 1, 2) + R) @ K.T)
-            C = C @ A.T + np.swapaxes(HP, 1, 2) @ K.T
-
-    update(0)
-    record(0)
-    Kn = len(grid) - 1
-    for c0 in range(0, Kn, _CHUNK_STEPS):
-        c1 = min(Kn, c0 + _CHUNK_STEPS)
-        t0, t1 = grid[c0:c1], grid[c0 + 1:c1 + 1]
-        dt = t1 - t0
-        F, GB, Gm = _step_averages(path, t0, t1, truth, baro, earth)
-        dm = van_loan(F, dt, B=np.broadcast_to(np.eye(n), F.shape))
-        Phi, D = dm.Phi, dm.Gamma @ GB
-        steps = np.arange(c1 - c0)
-        if J:
-            Phia, Qda, _ = _noise_augmented(noise, F, Gm, dt, steps)
-        else:
-            Phia, Qda = np.zeros((c1 - c0, 0, na, na)), np.zeros((c1 - c0, 0, na, na))
-        PhiM, QdM = _measurement_blocks(ms, dt, n, na)
-        Phia = np.concatenate([Phia, PhiM], axis=1)
-        Qda = np.concatenate([Qda, QdM], axis=1)
-        Phif, Qf = design.step_model(F, GB, Gm, dt)
-        for s in steps:
-            S = Phi[s] @ S + D[s]
-            Z = Phif[s] @ Z
-            A = Phia[s]
-            Pxx = A @ Pxx @ np.swapaxes(A, 1, 2) + Qda[s]
-            C = A @ C @ Phif[s].T
-            Pzz = Phif[s] @ Pzz @ Phif[s].T
-            Pf = propagate(Pf, Phif[s], Qf[s])
-            k = c0 + s + 1
-            update(k)
-            record(k)
-        if progress is not None:
-            progress(c1, Kn)
+    X0 = truth.initial_state(lat0, h0, C0, e0, n, earth=earth)
+    Pf0 = design.initial_covariance(lat0, h0, C0, e0, earth=earth)
+    S_out, P_out, Pd_out = _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro,
+                                      earth, n, progress)
     if not (np.all(np.isfinite(S_out)) and np.all(np.isfinite(P_out)) and np.all(np.isfinite(Pd_out))):
         raise CovanaValueError(f"the aided covariance is not finite over {T:g} s at a {dt_s:g} s model step")
     ref_out = path.evaluate(grid[out_idx])
@@ -316,7 +209,7 @@ def analyse_aided(path, sensor, aiding, *, times_s=None, dt_s: float | None = No
     states = INS_STATES + ((BARO_STATE,) if baro is not None else ()) + design.states[n:]
     return AidedAnalysis(time_s=grid[out_idx], sources=AidedSources(truth, ms), S=S_out, P_noise=P_out, H=H,
                          states=states, reference=ref_out,
-                         info={"n_steps": Kn, "dt_s": float(dt_s), "baro": baro,
+                         info={"n_steps": len(grid) - 1, "dt_s": float(dt_s), "baro": baro,
                                "unmodelled": design.unmodelled},
                          quantities=QUANTITIES + tuple(q for q, _, _ in extra),
                          P_design=Pd_out, design=design, aiding=aiding)

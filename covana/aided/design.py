@@ -252,6 +252,40 @@ class FilterDesign:
         d = van_loan(Ff, dt, Qc=Qc)
         return d.Phi, 0.5 * (d.Qd + np.swapaxes(d.Qd, 1, 2))
 
+    def structured_step_model(self, F, Phi, Psi, GB, Gm, dt):
+        """:meth:`step_model` from the truth's step terms, without Van Loan exponentials:
+        Phi_f = [[Phi, B], [0, alpha]] with B the estimated constants' input Psi <G b>
+        and the estimated noise terms' Gamma, and Qd_f from the structured white and
+        shaped noise terms (:mod:`covana.lincov.shaping`); equal to :meth:`step_model`
+        to round-off (a test).
+
+        ``Phi`` and ``Psi`` (K, n, n) are the truth's step transition and its integral.
+        """
+        from covana.lincov.shaping import shaped_noise_terms, white_noise_qd
+
+        K, nn = F.shape[0], self.n_nav
+        Phif = np.zeros((K, self.n, self.n))
+        Qf = np.zeros((K, self.n, self.n))
+        Phif[:, :nn, :nn] = Phi
+        for src in self.white:
+            Qf[:, :nn, :nn] += white_noise_qd(F, dt, Gm[:, :, list(src.channels)], src.q)
+        for t in self.terms:
+            r = list(t.rows)
+            if t.kind == "constant":
+                Phif[:, :nn, r] = Psi @ GB[:, :, list(t.params)]
+                Phif[:, r, r] = 1.0
+                continue
+            beta = 1.0 / t.tau_s if t.model == "gauss-markov" else 0.0
+            q = 2.0 * t.assumed_sigma**2 / t.tau_s if t.model == "gauss-markov" else t.assumed_sigma**2
+            st = shaped_noise_terms(F, dt, Gm[:, :, list(t.channels)], q, beta)
+            Phif[:, :nn, r] = st.Gamma
+            Phif[:, r, r] = st.alpha[:, None]
+            Qf[:, :nn, :nn] += st.Qxx
+            Qf[:, :nn, r] = st.Qxe
+            Qf[:, r, :nn] = np.swapaxes(st.Qxe, 1, 2)
+            Qf[:, r, r] = st.Qee
+        return Phif, 0.5 * (Qf + np.swapaxes(Qf, 1, 2))
+
     def quantities(self):
         """(name, row, 1 / unit) of each estimated state's output quantity:
         ``gyro.bias.x_deg_per_h`` in deg/h, ``accel.bias.x_ug`` in ug, ..."""

@@ -13,7 +13,6 @@ any gain; the propagation between measurements is P^- = Phi P^+ Phi^T + Qd.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 
 def symmetric(P: np.ndarray) -> np.ndarray:
@@ -22,10 +21,11 @@ def symmetric(P: np.ndarray) -> np.ndarray:
 
 
 def gain(P: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """The Kalman gain K = P H^T (H P H^T + R)^-1, by a Cholesky solve."""
+    """The Kalman gain K = P H^T (H P H^T + R)^-1 (a solve with the innovation covariance,
+    symmetric positive definite as R is)."""
     PHt = P @ H.T
     S = symmetric(H @ PHt + R)
-    return scipy.linalg.cho_solve(scipy.linalg.cho_factor(S), PHt.T).T
+    return np.linalg.solve(S, PHt.T).T
 
 
 def joseph_update(P: np.ndarray, H: np.ndarray, R: np.ndarray):

@@ -1,0 +1,254 @@
+"""The closed-loop propagation behind :func:`covana.aided.closed_loop.analyse_aided`.
+
+Every source is propagated in the error form: the truth's state x (with a noise
+source's shaping states) beside the estimation error e = M x - z_hat itself, not
+beside the estimate z_hat.  Between events (measurements, outputs) the filter sees
+nothing, so over an interval with truth transition Phi_a and noise Q_x, and design
+transition Phi_f::
+
+    x <- Phi_a x + w,      e <- Phi_f e + (M Phi_a - Phi_f M) x + M w,   cov(w) = Q_x
+
+(the noise enters e as M w: the estimate does not respond to it), and at a
+measurement z = H x + v, with gain K and A = I - K H_f::
+
+    e <- A e + K (H_f M - H) x - K v.
+
+The couplings M Phi_a - Phi_f M and H_f M - H vanish wherever the design models the
+truth, so e never holds the difference of two free-inertial-sized quantities: the
+true covariance keeps its digits however far the free-inertial error grows (the
+estimate form loses them in proportion to that growth; issue 11 notes).  A random
+constant p enters through its input only: e_p <- Phi_f e_p + U_p with U_p its
+step input Psi <G b_p>, zero for an estimated constant (the design has the same
+coupling), and e_p <- A e_p at a measurement.
+
+The per-step terms are built by chunks of steps (the truth's Phi and Psi by Van
+Loan, every noise source's terms by the structured series of
+:mod:`covana.lincov.shaping`, the design's from the same); the steps of each
+interval are composed at once for all the intervals of a chunk (a loop over the
+step's place in its interval, batched over intervals), and the sequential work is
+per event only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from covana.aided.riccati import joseph_update, symmetric
+from covana.lincov.discretize import van_loan
+from covana.lincov.propagate import _noise_P0, _step_averages
+from covana.lincov.shaping import shaped_noise_terms, white_noise_qd
+
+_CHUNK_STEPS = 2048
+#: Shaping states per source (the most channels of a sensor term).
+R_MAX = 3
+
+
+def _source_steps(noise, ms, F, Gm, dt, n: int):
+    """Per step and joint source (the sensor's noise sources, then one per measurement):
+    Gamma (K, Jt, n, R_MAX), alpha (K, Jt, R_MAX) and the augmented noise Qa (K, Jt, na, na)."""
+    K, J = F.shape[0], len(noise)
+    Jt, na = J + len(ms), n + R_MAX
+    Gam = np.zeros((K, Jt, n, R_MAX))
+    alp = np.ones((K, Jt, R_MAX))
+    Qa = np.zeros((K, Jt, na, na))
+    for j, src in enumerate(noise):
+        G = Gm[:, :, list(src.channels)]
+        r = len(src.channels)
+        if src.model == "white":
+            Qa[:, j, :n, :n] = white_noise_qd(F, dt, G, src.q)
+            continue
+        st = shaped_noise_terms(F, dt, G, src.q, 1.0 / src.tau_s if src.model == "gauss-markov" else 0.0)
+        e = n + np.arange(r)
+        Gam[:, j, :, :r] = st.Gamma
+        alp[:, j, :r] = st.alpha[:, None]
+        Qa[:, j, :n, :n] = st.Qxx
+        Qa[:, j, :n, n:n + r] = st.Qxe
+        Qa[:, j, n:n + r, :n] = np.swapaxes(st.Qxe, 1, 2)
+        Qa[:, j, e, e] = st.Qee
+    for i, m in enumerate(ms):
+        if m.tau_s is None:
+            continue
+        a = np.exp(-dt / m.tau_s)
+        e = n + np.arange(m.dim)
+        alp[:, J + i, :m.dim] = a[:, None]
+        Qa[:, J + i, e, e] = (np.asarray(m.sigma) ** 2)[None, :] * (1.0 - a[:, None] ** 2)
+    return Gam, alp, Qa
+
+
+class _Composite:
+    """The composed maps of the intervals of one chunk (index 0 may continue a carried one)."""
+
+    def __init__(self, n_seg, n, nf, P, Jt):
+        na = n + R_MAX
+        self.Phi = np.broadcast_to(np.eye(n), (n_seg, n, n)).copy()
+        self.U = np.zeros((n_seg, n, P))
+        self.Gam = np.zeros((n_seg, Jt, n, R_MAX))
+        self.alp = np.ones((n_seg, Jt, R_MAX))
+        self.Qx = np.zeros((n_seg, Jt, na, na))
+        self.Phif = np.broadcast_to(np.eye(nf), (n_seg, nf, nf)).copy()
+        self.Qf = np.zeros((n_seg, nf, nf))
+
+    def take(self, q: int) -> dict:
+        return {k: getattr(self, k)[q].copy() for k in ("Phi", "U", "Gam", "alp", "Qx", "Phif", "Qf")}
+
+    def put(self, q: int, carry: dict) -> None:
+        for k, v in carry.items():
+            getattr(self, k)[q] = v
+
+    def apply(self, sg, Phi, U, Gam, alp, Qa, Phif, Qf, n):
+        """Compose one step (its arrays) after the intervals ``sg`` so far."""
+        k = len(sg)
+        Jt = Gam.shape[1]
+        Pa = np.zeros((k, Jt, n + R_MAX, n + R_MAX))
+        Pa[:, :, :n, :n] = Phi[:, None]
+        Pa[:, :, :n, n:] = Gam
+        r = np.arange(R_MAX)
+        Pa[:, :, n + r, n + r] = alp
+        self.Gam[sg] = Phi[:, None] @ self.Gam[sg] + Gam * self.alp[sg][:, :, None, :]
+        self.alp[sg] = self.alp[sg] * alp
+        self.Qx[sg] = Pa @ self.Qx[sg] @ np.swapaxes(Pa, 2, 3) + Qa
+        self.Phi[sg] = Phi @ self.Phi[sg]
+        self.U[sg] = Phi @ self.U[sg] + U
+        self.Phif[sg] = Phif @ self.Phif[sg]
+        self.Qf[sg] = Phif @ self.Qf[sg] @ np.swapaxes(Phif, 1, 2) + Qf
+
+    def augmented(self, n):
+        """The truth's interval transition of every joint source, (n_seg, Jt, na, na)."""
+        n_seg, Jt = self.Gam.shape[:2]
+        Pa = np.zeros((n_seg, Jt, n + R_MAX, n + R_MAX))
+        Pa[:, :, :n, :n] = self.Phi[:, None]
+        Pa[:, :, :n, n:] = self.Gam
+        r = np.arange(R_MAX)
+        Pa[:, :, n + r, n + r] = self.alp
+        return Pa
+
+
+def _measurement_maps(ms, J: int, Jt: int, n: int):
+    """Per measurement: L (Jt, d, na), the truth's part of H_f M - H that the design misses
+    (its own Gauss-Markov error), and R (Jt, d, d), its true white noise."""
+    na = n + R_MAX
+    out = []
+    for i, m in enumerate(ms):
+        d = m.dim
+        L = np.zeros((Jt, d, na))
+        R = np.zeros((Jt, d, d))
+        if m.tau_s is None:
+            R[J + i] = np.diag(np.asarray(m.sigma) ** 2)
+        else:
+            L[J + i, :, n:n + d] = -np.eye(d)
+        out.append((L, R, np.diag(np.asarray(m.sigma_assumed) ** 2)))
+    return out
+
+
+def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, earth, n, progress):
+    """The estimation error's per-source covariances and the design covariance at the
+    output slots: (S_out (T, nf, P), P_out (T, Jt, nf, nf), Pd_out (T, nf, nf))."""
+    noise = truth.noise
+    J, nf, P = len(noise), design.n, truth.n_params
+    Jt, na = J + len(ms), n + R_MAX
+    M = np.stack([design.noise_map(j, na) for j in range(J)]
+                 + [np.pad(np.eye(n), ((0, nf - n), (0, na - n))) for _ in ms]) if Jt else np.zeros((0, nf, na))
+    Mt = np.swapaxes(M, 1, 2)
+    est_const = np.zeros(P, dtype=bool)
+    for t in design.terms:
+        if t.kind == "constant":
+            est_const[list(t.params)] = True
+    meas = _measurement_maps(ms, J, Jt, n)
+    # initial state: e_c = [X0; E] (the estimate starts at zero), joint covariances of every source
+    ec = np.zeros((nf, P))
+    ec[:n] = X0
+    ec += design.constant_map()
+    Pxx = np.zeros((Jt, na, na))
+    Pxx[:J] = _noise_P0(noise, n)
+    for i, m in enumerate(ms):
+        if m.tau_s is not None:
+            e = n + np.arange(m.dim)
+            Pxx[J + i, e, e] = np.asarray(m.sigma) ** 2
+    Cxe = Pxx @ Mt
+    Pee = M @ Cxe
+    Pf = Pf0.copy()
+    S_out = np.zeros((n_out, nf, P))
+    P_out = np.zeros((n_out, Jt, nf, nf))
+    Pd_out = np.zeros((n_out, nf, nf))
+
+    def event(g):
+        nonlocal ec, Cxe, Pee, Pf
+        for i, H_nav in due.get(g, ()):
+            L, R, Ra = meas[i]
+            Hf = np.zeros((H_nav.shape[0], nf))
+            Hf[:, :n] = H_nav
+            K, A, Pf = joseph_update(Pf, Hf, Ra)
+            KL = K @ L  # (Jt, nf, na)
+            KLt = np.swapaxes(KL, 1, 2)
+            ACt = A @ np.swapaxes(Cxe, 1, 2)  # A E[e x^T]
+            cross = ACt @ KLt
+            Pee = (A @ Pee @ A.T + KL @ Pxx @ KLt + cross + np.swapaxes(cross, 1, 2) + K @ R @ K.T)
+            Cxe = Cxe @ A.T + Pxx @ KLt
+            ec = A @ ec
+        s = slot[g]
+        if s >= 0:
+            S_out[s] = ec
+            P_out[s] = symmetric(Pee)
+            Pd_out[s] = Pf
+
+    event(0)
+    Kn = len(grid) - 1
+    ev = np.array(sorted(set(due) | set(np.flatnonzero(slot >= 0).tolist()) | {Kn}), dtype=int)
+    ev = ev[ev > 0]
+    carry, carry_seg = None, -1
+    for c0 in range(0, Kn, _CHUNK_STEPS):
+        c1 = min(Kn, c0 + _CHUNK_STEPS)
+        t0, t1 = grid[c0:c1], grid[c0 + 1:c1 + 1]
+        dt = t1 - t0
+        F, GB, Gm = _step_averages(path, t0, t1, truth, baro, earth)
+        d = van_loan(F, dt, B=np.broadcast_to(np.eye(n), F.shape))
+        Phi, Psi = d.Phi, d.Gamma
+        U = Psi @ GB
+        U[:, :, est_const] = 0.0  # the design carries the same input: no error enters
+        Gam, alp, Qa = _source_steps(noise, ms, F, Gm, dt, n)
+        Phif, Qf = design.structured_step_model(F, Phi, Psi, GB, Gm, dt)
+        # intervals: step s ends at grid s + 1 and belongs to the interval closed by event ev[q] >= s + 1
+        steps = np.arange(c0, c1)
+        seg_g = np.searchsorted(ev, steps + 1)
+        q0 = int(seg_g[0])
+        local = seg_g - q0
+        n_seg = int(local[-1]) + 1
+        qs = np.arange(q0, q0 + n_seg)
+        starts = np.maximum(c0, np.where(qs > 0, ev[np.maximum(qs - 1, 0)], 0))
+        loc = steps - starts[local]
+        comp = _Composite(n_seg, n, nf, P, Jt)
+        if carry is not None and carry_seg == q0:
+            comp.put(0, carry)
+        for l in range(int(loc.max()) + 1):
+            idx = np.flatnonzero(loc == l)
+            comp.apply(local[idx], Phi[idx], U[idx], Gam[idx], alp[idx], Qa[idx], Phif[idx], Qf[idx], n)
+        complete = ev[q0:q0 + n_seg] <= c1
+        nc = int(complete.sum())
+        if nc < n_seg:
+            carry, carry_seg = comp.take(n_seg - 1), q0 + n_seg - 1
+        else:
+            carry, carry_seg = None, -1
+        if nc:
+            Pa = comp.augmented(n)[:nc]
+            Phif_i, Qx = comp.Phif[:nc], comp.Qx[:nc]
+            D = M[None] @ Pa - Phif_i[:, None] @ M[None]  # (nc, Jt, nf, na)
+            QMt = Qx @ Mt[None]
+            MQMt = M[None] @ QMt
+            Uf = np.zeros((nc, nf, P))
+            Uf[:, :n] = comp.U[:nc]
+            for q in range(nc):
+                A_, D_, F_ = Pa[q], D[q], Phif_i[q]
+                Dt = np.swapaxes(D_, 1, 2)
+                PaP = A_ @ Pxx
+                CF = Cxe @ F_.T
+                Cxe_new = PaP @ Dt + A_ @ CF + QMt[q]
+                DC = D_ @ CF
+                Pee = D_ @ Pxx @ Dt + DC + np.swapaxes(DC, 1, 2) + F_ @ Pee @ F_.T + MQMt[q]
+                Pxx = PaP @ np.swapaxes(A_, 1, 2) + Qx[q]
+                Cxe = Cxe_new
+                ec = F_ @ ec + Uf[q]
+                Pf = symmetric(F_ @ Pf @ F_.T + comp.Qf[q])
+                event(int(ev[q0 + q]))
+        if progress is not None:
+            progress(c1, Kn)
+    return S_out, P_out, Pd_out
