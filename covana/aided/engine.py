@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from covana.aided.kernel import event_pass
 from covana.aided.riccati import joseph_update, symmetric
 from covana.lincov.discretize import van_loan
 from covana.lincov.propagate import _noise_P0, _step_averages
@@ -154,6 +155,17 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
         if t.kind == "constant":
             est_const[list(t.params)] = True
     meas = _measurement_maps(ms, J, Jt, n)
+    # the same, padded to 3 rows, for the compiled pass
+    Mn = len(ms)
+    L_all = np.zeros((Mn, Jt, 3, na))
+    R_all = np.zeros((Mn, Jt, 3, 3))
+    Ra_all = np.zeros((Mn, 3, 3))
+    dims = np.array([m.dim for m in ms], dtype=np.int64)
+    for i, (L, R, Ra) in enumerate(meas):
+        d = ms[i].dim
+        L_all[i, :, :d] = L
+        R_all[i, :, :d, :d] = R
+        Ra_all[i, :d, :d] = Ra
     # initial state: e_c = [X0; E] (the estimate starts at zero), joint covariances of every source
     ec = np.zeros((nf, P))
     ec[:n] = X0
@@ -236,19 +248,20 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             MQMt = M[None] @ QMt
             Uf = np.zeros((nc, nf, P))
             Uf[:, :n] = comp.U[:nc]
-            for q in range(nc):
-                A_, D_, F_ = Pa[q], D[q], Phif_i[q]
-                Dt = np.swapaxes(D_, 1, 2)
-                PaP = A_ @ Pxx
-                CF = Cxe @ F_.T
-                Cxe_new = PaP @ Dt + A_ @ CF + QMt[q]
-                DC = D_ @ CF
-                Pee = D_ @ Pxx @ Dt + DC + np.swapaxes(DC, 1, 2) + F_ @ Pee @ F_.T + MQMt[q]
-                Pxx = PaP @ np.swapaxes(A_, 1, 2) + Qx[q]
-                Cxe = Cxe_new
-                ec = F_ @ ec + Uf[q]
-                Pf = symmetric(F_ @ Pf @ F_.T + comp.Qf[q])
-                event(int(ev[q0 + q]))
+            gs = ev[q0:q0 + nc]
+            counts = np.array([len(due.get(int(g), ())) for g in gs], dtype=np.int64)
+            ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+            u_meas = np.zeros(max(1, ptr[-1]), dtype=np.int64)
+            u_H = np.zeros((max(1, ptr[-1]), 3, nf))
+            u = 0
+            for g in gs:
+                for i, H_nav in due.get(int(g), ()):
+                    u_meas[u] = i
+                    u_H[u, :H_nav.shape[0], :n] = H_nav
+                    u += 1
+            c = np.ascontiguousarray
+            event_pass(c(Pa), c(D), c(QMt), c(MQMt), c(Qx), c(Phif_i), c(comp.Qf[:nc]), Uf, Pxx, Cxe, Pee, ec, Pf,
+                       ptr, u_meas, u_H, L_all, R_all, Ra_all, dims, slot[gs].astype(np.int64), S_out, P_out, Pd_out)
         if progress is not None:
             progress(c1, Kn)
     return S_out, P_out, Pd_out
