@@ -29,10 +29,15 @@ import pytest
 from covana.lincov.propagate import ARCSEC
 from covana.montecarlo import campaign as cm
 from covana.montecarlo import noise
-from covana.montecarlo.corrupt import _signal_integrals, corrupt_increments, initial_state, signal_basis
+from covana.montecarlo.corrupt import (
+    _signal_integrals,
+    corrupt_increments,
+    initial_state,
+    signal_basis,
+)
 from covana.nav import strapdown
 from covana.nav.earth import WGS84
-from covana.nav.strapdown import BaroLoop, NavState, navigate
+from covana.nav.strapdown import NavState, navigate
 from covana.sensors.catalogue import load_sensor
 
 POS_M = 1e-6  # metres (see the module docstring)
@@ -72,7 +77,7 @@ def chunk():
 
 def test_compiled_navigator_is_the_reference_batched(chunk, monkeypatch):
     st, dth, dv, hb, init = chunk
-    kw = dict(baro=st.baro, h_baro_m=hb, output_stride=50)
+    kw = {"baro": st.baro, "h_baro_m": hb, "output_stride": 50}
     _assert_same_history(navigate(init, dth, dv, st.imu.dt_s, **kw),
                          _reference(monkeypatch, init, dth, dv, st.imu.dt_s, **kw))
 
@@ -81,7 +86,7 @@ def test_compiled_navigator_is_the_reference_one_run_and_shared(chunk, monkeypat
     st, dth, dv, hb, init = chunk
     one = NavState(init.lat_rad[:1], init.lon_rad[:1], init.h_m[:1], init.v_n[:1], init.q_nb[:1], init.a_c[:1])
     # N = 1: the reference runs on Python floats; the shared (K, 3) increments and a (K+1,) baro
-    kw = dict(baro=st.baro, h_baro_m=hb[:, 0], output_stride=7)
+    kw = {"baro": st.baro, "h_baro_m": hb[:, 0], "output_stride": 7}
     _assert_same_history(navigate(one, dth[:, 0], dv[:, 0], st.imu.dt_s, **kw),
                          _reference(monkeypatch, one, dth[:, 0], dv[:, 0], st.imu.dt_s, **kw))
     # shared increments for 5 initial states, without a baro loop
@@ -102,7 +107,7 @@ def test_compiled_navigator_is_the_reference_fast_spin(coning, sculling, monkeyp
     init = NavState.from_euler(np.full(n, 0.7), np.full(n, 0.1), np.full(n, 100.0), np.zeros((n, 3)),
                                np.array([[0.1, 0.2, 0.3]] * n))
     assert np.einsum("...i,...i->...", dth, dth).max() > 1e-4
-    kw = dict(coning=coning, sculling=sculling, output_stride=10)
+    kw = {"coning": coning, "sculling": sculling, "output_stride": 10}
     _assert_same_history(navigate(init, dth, dv, dt, **kw), _reference(monkeypatch, init, dth, dv, dt, **kw))
 
 

@@ -20,9 +20,8 @@ Reproducibility: the runs are cut into chunks of fixed size; chunk c draws
 from ``numpy.random.default_rng(SeedSequence(seed).spawn(n_chunks)[c])`` (which
 does not depend on n_chunks), so the same seed gives the same numbers whether
 the chunks run serially, in local processes or on a Dask cluster.  A worker
-call navigates several chunks as one batch (up to `BATCH_RUNS` runs), which
-only amortises the navigator's per-step overhead: each chunk's numbers are bit
-for bit those it has alone.
+call navigates several chunks as one batch (up to `BATCH_RUNS` runs): each
+chunk's numbers are bit for bit those it has alone.
 
 Resources and faults: the memory a campaign needs is estimated before
 anything is allocated (:func:`estimate_campaign`, :mod:`covana.montecarlo.resources`)
@@ -45,7 +44,7 @@ import numpy as np
 from covana.errors import CovanaTypeError, CovanaValueError
 from covana.lincov.propagate import QUANTITIES
 from covana.montecarlo.consistency import DEFAULT_CONFIDENCE, NEES_BLOCKS, compare, nees
-from covana.montecarlo.noise import block_bytes, noise_terms
+from covana.montecarlo.noise import block_bytes, noise_targets, noise_terms
 from covana.montecarlo.noise import sample_process as _process  # noqa: F401  (the tests' name)
 
 #: Runs per chunk (fixed: it defines how the seed is split).
@@ -208,7 +207,7 @@ def _sample_chunk(campaign: Campaign, seed_seq, n_runs: int, dtheta, dv, h_baro,
         keep = None if keep_b is None else keep_b.get(j_src)
         if keep is not None:
             keep[...] = 0.0  # the contributions of noise_terms add up from zero
-        targets = _noise_targets(noise.channels, dtheta, dv, h_baro)
+        targets = noise_targets(noise.channels, dtheta, dv, h_baro)
         want_b = keep is not None or any(kind == "b" for kind, _, _ in targets)
         for kind, k0, x in noise_terms(rng, noise, K, n_runs, st.imu.dt_s, initial=True, want_b=want_b):
             k1 = k0 + len(x)
@@ -220,41 +219,13 @@ def _sample_chunk(campaign: Campaign, seed_seq, n_runs: int, dtheta, dv, h_baro,
     return values
 
 
-def _noise_targets(channels, dtheta, dv, h_baro):
-    """Where a noise source's channels go: (kind, array (K or K+1, n, c), (its columns, the
-    source's)) -- integrals of the gyro (0-2) and accelerometer (3-5) channels into the
-    increments, process values of the others into the baro altitude -- one
-    slice per target (a basic slice when the columns are consecutive)."""
-    groups = {}
-    for c_i, c in enumerate(channels):
-        if c < 3:
-            groups.setdefault(("I", 0), []).append((c, c_i))
-        elif c < 6:
-            groups.setdefault(("I", 1), []).append((c - 3, c_i))
-        elif h_baro is not None:
-            groups.setdefault(("b", 2), []).append((0, c_i))
-    out = []
-    for (kind, t), pairs in groups.items():
-        arr = (dtheta, dv, None if h_baro is None else h_baro[..., None])[t]
-        cols, src_cols = [p[0] for p in pairs], [p[1] for p in pairs]
-        if t == 2:  # one baro column: each channel added in turn
-            out += [(kind, arr, (slice(0, 1), slice(ci, ci + 1))) for ci in src_cols]
-            continue
-        if cols == list(range(cols[0], cols[0] + len(cols))) and \
-                src_cols == list(range(src_cols[0], src_cols[0] + len(cols))):
-            out.append((kind, arr, (slice(cols[0], cols[0] + len(cols)), slice(src_cols[0], src_cols[0] + len(cols)))))
-        else:
-            out += [(kind, arr, (slice(c, c + 1), slice(ci, ci + 1))) for c, ci in pairs]
-    return out
-
-
 def run_chunks(campaign: Campaign, seed_seqs, sizes, *, history: dict | None = None) -> list:
     """Simulate several chunks, navigated together (one batch of sum(sizes) runs).
 
     Each chunk draws from its own ``seed_seqs[i]`` exactly as :func:`run_chunk`
-    would, so the numbers do not depend on how chunks are grouped; navigating
-    them in one batch only amortises the navigator's per-step overhead (about
-    230 ms a run at 25 runs a batch, 100 ms at 100, on the 600 s flight at 50 Hz).
+    would, so the numbers do not depend on how chunks are grouped (the compiled
+    navigator costs the same per run at any batch size: about 10 ms a run on
+    the 600 s flight at 100 Hz; sampling the errors about as much again).
 
     Returns
     -------

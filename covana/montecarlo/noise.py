@@ -144,7 +144,7 @@ def noise_blocks(rng, src, K: int, N: int, dt: float, *, initial: bool):
         r = len(src.channels)
         yield from _white(rng, r, np.broadcast_to(np.asarray(src.q, dtype=float), (r,)), K, N, dt)
         return
-    r, q, phi, a, L = _shaping(src, dt)
+    r, _, phi, a, L = _shaping(src, dt)
     spans = _spans(K, max(1, NOISE_BLOCK_VALUES // (2 * N * r)))
     b0 = np.zeros((N, r))
     after = None
@@ -175,7 +175,7 @@ def noise_terms(rng, src, K: int, N: int, dt: float, *, initial: bool, want_b: b
     if src.model == "white" or not (src.model == "gauss-markov" and initial):
         yield from noise_blocks(rng, src, K, N, dt, initial=initial)
         return
-    r, q, phi, a, L = _shaping(src, dt)
+    r, _, phi, a, L = _shaping(src, dt)
     per = max(1, NOISE_BLOCK_VALUES // (2 * N * r))
     # the innovations with b0 = 0, then b0 (drawn after them, as noise_blocks does) ...
     yield from _shaped(rng, _spans(K, per), N, r, phi, a, L, np.zeros((N, r)))
@@ -187,6 +187,34 @@ def noise_terms(rng, src, K: int, N: int, dt: float, *, initial: bool, want_b: b
             yield "I", k0, (a * pk[:K - k0]) * b0
         if want_b:
             yield "b", k0, pk * b0
+
+
+def noise_targets(channels, dtheta, dv, h_baro):
+    """Where a noise source's channels go: (kind, array (K or K+1, n, c), (its columns, the
+    source's)) -- integrals of the gyro (0-2) and accelerometer (3-5) channels into the
+    increments, process values of the others into the baro altitude -- one
+    slice per target (a basic slice when the columns are consecutive)."""
+    groups = {}
+    for c_i, c in enumerate(channels):
+        if c < 3:
+            groups.setdefault(("I", 0), []).append((c, c_i))
+        elif c < 6:
+            groups.setdefault(("I", 1), []).append((c - 3, c_i))
+        elif h_baro is not None:
+            groups.setdefault(("b", 2), []).append((0, c_i))
+    out = []
+    for (kind, t), pairs in groups.items():
+        arr = (dtheta, dv, None if h_baro is None else h_baro[..., None])[t]
+        cols, src_cols = [p[0] for p in pairs], [p[1] for p in pairs]
+        if t == 2:  # one baro column: each channel added in turn
+            out += [(kind, arr, (slice(0, 1), slice(ci, ci + 1))) for ci in src_cols]
+            continue
+        if cols == list(range(cols[0], cols[0] + len(cols))) and \
+                src_cols == list(range(src_cols[0], src_cols[0] + len(cols))):
+            out.append((kind, arr, (slice(cols[0], cols[0] + len(cols)), slice(src_cols[0], src_cols[0] + len(cols)))))
+        else:
+            out += [(kind, arr, (slice(c, c + 1), slice(ci, ci + 1))) for c, ci in pairs]
+    return out
 
 
 def sample_process(rng, src, K: int, N: int, dt: float, *, initial: bool):
@@ -206,4 +234,5 @@ def sample_process(rng, src, K: int, N: int, dt: float, *, initial: bool):
     return b, I
 
 
-__all__ = ["NOISE_BLOCK_VALUES", "block_bytes", "noise_blocks", "noise_terms", "sample_process"]
+__all__ = ["NOISE_BLOCK_VALUES", "block_bytes", "noise_blocks", "noise_targets", "noise_terms",
+           "sample_process"]

@@ -65,12 +65,20 @@ The rotation ``q(-xi)`` uses the series of cos(x/2) and sin(x/2)/x to x^6,
 exact in double precision for ``|xi| < 0.1 rad`` per step (``omega_in_n`` is
 below 1e-3 rad/s except within a few kilometres of a pole).
 
-Speed: the loop over time is in Python; its body works on the N realisations
-at once.  With N = 1 it runs on Python floats (about 60 000 steps/s: 41 h at
-1 Hz in 2.5 s), with N > 1 on numpy arrays of length N (N = 1000: about
-2 000 steps/s).  Body-frame terms are precomputed in blocks of at most
-:data:`BLOCK_STEPS` steps, so memory stays bounded for per-realisation
-increments, which are neither copied nor converted as a whole.
+Speed: the loop over time runs in compiled code (numba,
+:func:`covana.nav.strapdown_kernel.run_block`), the body-frame terms and the
+step computed per realisation inside it, so nothing of size K x N is made
+besides the increments given: about 10 ms a run for the 600 s flight at
+100 Hz (60 000 steps; 0.2 us a step and realisation).  The step itself,
+:func:`covana.nav.strapdown_kernel.nav_step`, is written once; the reference
+path (``_COMPILED = False``, for the tests) runs it uncompiled with the loop
+over time in Python, on Python floats for N = 1 and on numpy arrays of length
+N otherwise, with the body-frame terms precomputed by ``_body_terms`` in blocks
+of at most :data:`BLOCK_STEPS` steps.  Both paths give the same numbers to
+round-off (tests/test_montecarlo_speed_equivalence.py).  Blocks of steps (also
+the interval of ``progress`` and of the finiteness checks) keep memory bounded
+for per-realisation increments, which are neither copied nor converted as a
+whole.
 
 Modules: the state containers :class:`NavState` and :class:`NavHistory` are
 in :mod:`covana.nav.state`, the loop :class:`BaroLoop` in :mod:`covana.nav.baro`;
@@ -82,7 +90,6 @@ integrates over [t_k, t_k+1]; the baro altitude is given at the samples.
 
 from __future__ import annotations
 
-import math
 from typing import Callable, NamedTuple
 
 import numpy as np
@@ -253,9 +260,8 @@ def _integrate_compiled(initial, dth, dvb, hb, n_steps, stride, dt, earth, baro,
     n = initial.n
     dth = dth.reshape(n_steps, -1, 3)
     dvb = dvb.reshape(n_steps, -1, 3)
-    if dth.shape[1] != dvb.shape[1]:
-        dth, dvb = np.broadcast_arrays(dth, dvb)
-    shared = dth.shape[1] == 1
+    shared = dth.shape[1] == dvb.shape[1] == 1
+    mixed = dth.shape[1] != dvb.shape[1]  # one shared, one per realisation: broadcast block by block
     hb2 = np.zeros((n_steps + 1, 1)) if hb is None else hb.reshape(n_steps + 1, -1)
     n_out = n_steps // stride + 1
     lat_o, lon_o, h_o, ac_o = (np.empty((n_out, n)) for _ in range(4))
@@ -277,7 +283,11 @@ def _integrate_compiled(initial, dth, dvb, hb, n_steps, stride, dt, earth, baro,
     for b0 in range(0, n_steps, block):
         b1 = min(n_steps, b0 + block)
         _check_block(dth, dvb, b0, b1)
-        run_block(state, dth[b0:b1], dvb[b0:b1], dth_prev, dv_prev, hb2[b0:b1 + 1] if use_baro else hb2[:1],
+        th, v = dth[b0:b1], dvb[b0:b1]
+        if mixed:
+            th, v = (np.ascontiguousarray(x) for x in np.broadcast_arrays(th, v))
+            dth_prev, dv_prev = (np.ascontiguousarray(x) for x in np.broadcast_arrays(dth_prev, dv_prev))
+        run_block(state, th, v, dth_prev, dv_prev, hb2[b0:b1 + 1] if use_baro else hb2[:1],
                   use_baro, b0, stride, outs, dt, ec, k1, k2, k3, coning, sculling)
         dth_prev, dv_prev = dth[b1 - 1], dvb[b1 - 1]
         if progress is not None:

@@ -34,10 +34,11 @@ def _earth_terms(L, h, ec):
     a, e2, f, m, ge, ks = ec[0], ec[1], ec[2], ec[3], ec[4], ec[5]
     s2 = np.sin(L) ** 2
     w = 1.0 - e2 * s2
-    R_E = a / np.sqrt(w)
-    R_N = a * (1.0 - e2) / w**1.5
+    sw = np.sqrt(w)
+    R_E = a / sw
+    R_N = a * (1.0 - e2) / (w * sw)  # w^1.5 without a pow (round-off apart)
     c1 = 2.0 / a * (1.0 + f + m - 2.0 * f * s2)
-    g = ge * (1.0 + ks * s2) / np.sqrt(w) * (1.0 - c1 * h + 3.0 * h**2 / a**2)
+    g = ge * (1.0 + ks * s2) / sw * (1.0 - c1 * h + 3.0 * (h * h) / (a * a))
     return R_N, R_E, g
 
 
@@ -142,7 +143,7 @@ def _make_nav_step(_earth_terms):
         r1 = c * p1 + b1 * p0 + b2 * p3 - b3 * p2
         r2 = c * p2 - b1 * p3 + b2 * p0 + b3 * p1
         r3 = c * p3 + b1 * p2 - b2 * p1 + b3 * p0
-        inv = 1.0 / (r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3) ** 0.5
+        inv = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3)
         return (L1, lam1, h1, vN1, vE1, vD1, r0 * inv, r1 * inv, r2 * inv, r3 * inv, ac)
 
     return nav_step
