@@ -22,17 +22,16 @@ filter state (the navigation error; the true value of an estimated sensor term).
 
 Per source, exactly:
 
-* a random constant p (a bias, a scale factor, an initial error) drives the truth's
-  sensitivity S_p (as in the free-inertial analysis) and the filter's response Z_p;
-  its error is e_p = M S_p + E_p - Z_p, with E_p the true value of p where the filter
-  estimates it;
+* a random constant p (a bias, a scale factor, an initial error) has its error
+  sensitivity e_p, driven by its input where the filter does not carry it;
 * a noise source j (a sensor's white, random-walk or Gauss-Markov term, or an aid's
-  noise) has its own joint covariance of [x_j (with its shaping states); z_hat_j]:
-  blocks Pxx, C = E[x z_hat^T], Pzz, propagated and updated as above;
+  noise) has its own joint covariance of [x_j (with its shaping states); e_j];
 
 and the total true covariance of e is sum_p sigma_p^2 e_p e_p^T + sum_j P_e,j, which
-a test compares with the jointly propagated augmented system.  The design
-covariance is the filter's own P.
+a test compares with the jointly propagated augmented system
+(``tests/test_aided_truth.py``).  The design covariance is the filter's own P.
+The recursions, in error form so that no digits are lost, are in
+:mod:`covana.aided.engine` and :mod:`covana.aided.kernel`.
 """
 
 from __future__ import annotations
