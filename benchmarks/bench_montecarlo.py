@@ -15,13 +15,19 @@ navigator, the error extraction); nothing is asserted.  Also the number of the
 validation's checks that came out inconsistent, for information (at full
 Table 1 scale the vertical channel is expected to be: see tests/test_montecarlo.py).
 
-Issue 11 item 9 asks for >= 20 runs/s at 100 Hz.  Measured on the 2-core
-development machine (shared, so the wall times vary with its load):
-before (the navigator's loop over time in Python on numpy arrays of the batch,
-the noise filtered with numpy/scipy and the stationary Gauss-Markov
-innovations drawn twice) 6.1 runs/s on 1 process, 3.9-8.7 runs/s on 2;
-after (compiled loop over time, compiled noise shaping drawn once, compiled
-corruption) see the numbers printed.
+Issue 11 item 9 asks for >= 20 runs/s at 100 Hz (it was 8.7).  Measured on the
+2-core development machine (shared with other work, so wall times vary with
+its load; the CPU ms/run vary less), 600 s flight, 100 Hz:
+
+* before (the navigator's loop over time in Python on numpy arrays of the
+  batch, the noise filtered with numpy/scipy, the stationary Gauss-Markov
+  innovations drawn twice), 200 runs: 6.0 runs/s on 1 process, 9.1 on 2;
+  165 CPU ms/run; a worker call of 100 runs: navigator 129 ms, sampling 72 ms
+  a run;
+* after (compiled loop over time, compiled noise shaping drawn once, compiled
+  corruption), 1000 runs: 42.0 runs/s on 1 process, 72.8 on 2 (200 runs:
+  36.8 and 55.2); 24-27 CPU ms/run; a worker call: navigator 8.5 ms, sampling
+  14.8 ms (of which about 8 the normal draws themselves) a run.
 
 Run: python benchmarks/bench_montecarlo.py [--runs 1000] [--rate-hz 100] [--workers 1,2]
 
