@@ -40,6 +40,8 @@ from covana.lincov.propagate import _noise_P0, _step_averages
 from covana.lincov.shaping import shaped_noise_terms, white_noise_qd
 
 _CHUNK_STEPS = 2048
+#: Longest interval composed at once (steps); longer ones are split by events that do nothing.
+_MAX_INTERVAL = 16
 #: Shaping states per source (the most channels of a sensor term).
 R_MAX = 3
 
@@ -96,18 +98,37 @@ class _Composite:
         for k, v in carry.items():
             getattr(self, k)[q] = v
 
-    def apply(self, sg, Phi, U, Gam, alp, Qa, Phif, Qf, n):
-        """Compose one step (its arrays) after the intervals ``sg`` so far."""
-        k = len(sg)
-        Jt = Gam.shape[1]
-        Pa = np.zeros((k, Jt, n + R_MAX, n + R_MAX))
-        Pa[:, :, :n, :n] = Phi[:, None]
-        Pa[:, :, :n, n:] = Gam
-        r = np.arange(R_MAX)
-        Pa[:, :, n + r, n + r] = alp
-        self.Gam[sg] = Phi[:, None] @ self.Gam[sg] + Gam * self.alp[sg][:, :, None, :]
+    def apply(self, sg, Phi, U, Gam, alp, Qa, Phif, Qf, n, active):
+        """Compose one step (its arrays) after the intervals ``sg`` so far; the noise of the
+        joint sources ``active`` only (the others have none: an aid's white noise).
+
+        The noise composes block by block through [[Phi, Gamma], [0, alpha]] (the
+        augmented transition's zero and diagonal blocks cost nothing)::
+
+            Y    = Phi Qxe
+            Qxx' = Phi Qxx Phi^T + Y Gamma^T + Gamma Y^T + Gamma Qee Gamma^T + Qa_xx
+            Qxe' = (Y + Gamma Qee) alpha + Qa_xe,    Qee' = alpha Qee alpha + Qa_ee
+        """
+        Phi_j = Phi[:, None]
+        if active.size:
+            G = Gam[:, active]
+            a = alp[:, active]
+            Q = self.Qx[sg][:, active]
+            Qxx, Qxe, Qee = Q[..., :n, :n], Q[..., :n, n:], Q[..., n:, n:]
+            Gt = np.swapaxes(G, 2, 3)
+            Y = Phi_j @ Qxe
+            GQ = G @ Qee
+            YGt = Y @ Gt
+            out = np.empty_like(Q)
+            out[..., :n, :n] = Phi_j @ Qxx @ np.swapaxes(Phi_j, 2, 3) + YGt + np.swapaxes(YGt, 2, 3) + GQ @ Gt
+            out[..., :n, n:] = (Y + GQ) * a[:, :, None, :]
+            out[..., n:, n:] = Qee * (a[:, :, :, None] * a[:, :, None, :])
+            out[..., n:, :n] = np.swapaxes(out[..., :n, n:], 2, 3)
+            Qx = self.Qx[sg]
+            Qx[:, active] = out + Qa[:, active]
+            self.Qx[sg] = Qx
+        self.Gam[sg] = Phi_j @ self.Gam[sg] + Gam * self.alp[sg][:, :, None, :]
         self.alp[sg] = self.alp[sg] * alp
-        self.Qx[sg] = Pa @ self.Qx[sg] @ np.swapaxes(Pa, 2, 3) + Qa
         self.Phi[sg] = Phi @ self.Phi[sg]
         self.U[sg] = Phi @ self.U[sg] + U
         self.Phif[sg] = Phif @ self.Phif[sg]
@@ -155,6 +176,9 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
         if t.kind == "constant":
             est_const[list(t.params)] = True
     meas = _measurement_maps(ms, J, Jt, n)
+    # the joint sources with noise of their own (every sensor term, an aid's Gauss-Markov error)
+    active = np.array([j for j in range(J)] + [J + i for i, m in enumerate(ms) if m.tau_s is not None],
+                      dtype=int)
     # the same, padded to 3 rows, for the compiled pass
     Mn = len(ms)
     L_all = np.zeros((Mn, Jt, 3, na))
@@ -207,6 +231,13 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
     Kn = len(grid) - 1
     ev = np.array(sorted(set(due) | set(np.flatnonzero(slot >= 0).tolist()) | {Kn}), dtype=int)
     ev = ev[ev > 0]
+    # intervals of at most _MAX_INTERVAL steps (an outage, a stretch without outputs): the
+    # composition loops over the step's place in its interval, batched over intervals
+    starts = np.concatenate([[0], ev[:-1]])
+    long = np.flatnonzero(ev - starts > _MAX_INTERVAL)
+    if long.size:
+        extra = [np.arange(starts[i] + _MAX_INTERVAL, ev[i], _MAX_INTERVAL) for i in long]
+        ev = np.union1d(ev, np.concatenate(extra)).astype(int)
     carry, carry_seg = None, -1
     for c0 in range(0, Kn, _CHUNK_STEPS):
         c1 = min(Kn, c0 + _CHUNK_STEPS)
@@ -233,7 +264,7 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             comp.put(0, carry)
         for l in range(int(loc.max()) + 1):
             idx = np.flatnonzero(loc == l)
-            comp.apply(local[idx], Phi[idx], U[idx], Gam[idx], alp[idx], Qa[idx], Phif[idx], Qf[idx], n)
+            comp.apply(local[idx], Phi[idx], U[idx], Gam[idx], alp[idx], Qa[idx], Phif[idx], Qf[idx], n, active)
         complete = ev[q0:q0 + n_seg] <= c1
         nc = int(complete.sum())
         if nc < n_seg:

@@ -121,11 +121,6 @@ class AidedEkf:
         self.updates = 0
 
     # -- the IMU compensation ------------------------------------------------------------
-    def _coupling(self, dtheta, dv, dt):
-        """b_p(t) of the estimated constants at the measured signals, (..., 6, n_est)."""
-        B = self.design.truth.coupling(dtheta / dt, dv / dt)
-        return B[..., :6, :][..., self.params]
-
     def compensate(self, dtheta, dv, dt: float):
         """The increments (m, N, 3) with the estimated sensor terms removed: over each
         step, ``int b_p(t) dt c_p`` at the measured rate and specific force (the
@@ -133,8 +128,11 @@ class AidedEkf:
         calibration."""
         d = np.zeros(dtheta.shape[:-1] + (6,))
         if self.params.size:
-            B = self._coupling(dtheta, dv, dt)  # (m, N, 6, n_est)
-            d += np.einsum("knce,ne->knc", B, self.comp) * dt
+            # each estimated constant drives one channel with one signal: sum signal * value there
+            ch, sig = self.design.truth.coupling_of(self.params, dtheta / dt, dv / dt)  # (m, N, n_est)
+            contrib = sig * self.comp[None] * dt
+            for c in np.unique(ch[ch < 6]):  # (a baro term is not an IMU increment)
+                d[..., c] += contrib[..., ch == c].sum(axis=-1)
         if self.noise_rows.size:
             # the compensation's value over each step: held (random walk) or decaying from
             # the segment's start (Gauss-Markov, its exact integral over the step)

@@ -277,6 +277,26 @@ class SourceSet:
             signal[..., q] = signals[name][..., j]
         return params, rows, signal
 
+    def coupling_of(self, params, omega_ib_b, f_b):
+        """The coupling of a few input parameters only: (channels (k,), signals (..., k)),
+        parameter ``params[i]`` driving channel ``channels[i]`` of u with ``signals[..., i]``
+        (what :meth:`coupling` holds in its columns ``params``, without the full array)."""
+        omega_ib_b = np.asarray(omega_ib_b, dtype=float)
+        f_b = np.asarray(f_b, dtype=float)
+        spec = {p: (r, name, j) for p, r, name, j in self._input_specs}
+        channels = np.array([spec[int(p)][0] for p in params], dtype=int)
+        out = np.ones(f_b.shape[:-1] + (len(params),))
+        for i, p in enumerate(params):
+            _, name, j = spec[int(p)]
+            if name == "omega":
+                out[..., i] = omega_ib_b[..., j]
+            elif name == "f":
+                out[..., i] = f_b[..., j]
+            elif name == "ff":
+                a, b = ((1, 2), (2, 0), (0, 1))[j]
+                out[..., i] = f_b[..., a] * f_b[..., b]
+        return channels, out
+
     def channel_order(self):
         """Parameter indices ordered by the input channel they drive (stably), those that
         drive none (the initial errors) last: each channel's parameters form one block."""
