@@ -13,6 +13,12 @@ The page is built by :func:`render`; the work behind it by plain functions
 (:func:`load_case`, :func:`run_analysis`, :func:`history`, :func:`trade_table`,
 :func:`linearity`, :func:`mode_table`), which raise covana's errors for bad input: the page shows
 them as one red line and keeps what it has already shown.
+
+With an aiding file (none, an example of the repository's ``examples/`` folder, or a
+file of your own; see ``docs/aiding.md``) the numbers are those of the Kalman filter's
+estimation error (`covana.aided.closed_loop.analyse_aided`): the budget gains the
+aiding sources and the rows ``design`` and ``ratio`` (`covana.aided.tables`), and the
+history shows the true and design 1-sigma (`covana.report.aided_figures`).
 """
 
 from __future__ import annotations
@@ -39,6 +45,20 @@ HEADLINE = (("horiz_m", "horizontal DRMS (m)"), ("cep50_m", "CEP50 (m)"), ("pos_
 
 FILE_CHOICE = "a file..."
 
+#: The aiding choice of the free-inertial page (the default).
+NO_AIDING = "none (free inertial)"
+
+#: The repository's example files, when covana runs from a checkout (absent from a wheel).
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+def example_aidings() -> dict:
+    """File name -> path of each example aiding file (``examples/aiding-*.toml``); empty
+    when the examples folder is not there."""
+    if not EXAMPLES.is_dir():
+        return {}
+    return {p.name: str(p) for p in sorted(EXAMPLES.glob("aiding-*.toml")) if p.is_file()}
+
 
 @dataclass(frozen=True)
 class Case:
@@ -51,6 +71,8 @@ class Case:
     baro_tau_s: float | None  # None: free inertial vertical channel
     duration_s: float | None = None  # a stationary scenario's duration
     files: tuple = ()  # (size, mtime) of the input files: an edited file is analysed afresh
+    aiding: str | None = None  # an aiding file's path; None: free inertial
+    aiding_name: str | None = None  # how its messages name it (an upload: its own name, not the copy's path)
 
 
 def file_stamps(*refs) -> tuple:
@@ -101,6 +123,47 @@ def _load_case(scenario, sensor, duration_s, stamps):
     return path, load_sensor(sensor)
 
 
+def load_aiding_file(ref: str, name: str | None = None):
+    """The aiding of a file (`covana.aided.aiding.aiding_from_dict`), its messages naming
+    it ``name`` (default: the path): an uploaded file is named as the user named it, not
+    by the temporary copy the page keeps."""
+    return _load_aiding(ref, name or ref, file_stamps(ref))
+
+
+@lru_cache(maxsize=16)
+def _load_aiding(ref, name, stamps):
+    from covana.aided.aiding import aiding_from_dict
+    from covana.io import read_toml, toml_text
+
+    if name == ref:
+        d = read_toml(ref, what="aiding file", key="aiding")
+    else:
+        try:
+            text = Path(ref).read_bytes().decode("utf-8")
+        except UnicodeDecodeError:
+            raise CovanaValueError(f"{name}: not a valid TOML file (not UTF-8 text)") from None
+        d = toml_text(text, name)
+    return aiding_from_dict(d, source=name)
+
+
+def case_aiding(case: Case):
+    """The aiding of a case, or None (free inertial)."""
+    return None if case.aiding is None else load_aiding_file(case.aiding, case.aiding_name)
+
+
+def _analyse(case: Case, path, sensor, times):
+    """The free-inertial or the aided analysis of a case at ``times``."""
+    aiding = case_aiding(case)
+    baro = _baro(path, case.baro_tau_s)
+    if aiding is None:
+        from covana.lincov.propagate import analyse
+
+        return analyse(path, sensor, times_s=times, dt_s=case.dt_s, baro=baro)
+    from covana.aided.closed_loop import analyse_aided
+
+    return analyse_aided(path, sensor, aiding, times_s=times, dt_s=case.dt_s, baro=baro)
+
+
 def _baro(path, tau_s):
     from covana.nav.strapdown import BaroLoop
 
@@ -112,11 +175,10 @@ def _baro(path, tau_s):
 
 
 def run_analysis(case: Case):
-    """The one-pass analysis of a case at its output times (`covana.lincov.propagate.analyse`)."""
-    from covana.lincov.propagate import analyse
-
+    """The one-pass analysis of a case at its output times (`covana.lincov.propagate.analyse`;
+    with aiding, `covana.aided.closed_loop.analyse_aided`)."""
     path, sensor = load_case(case.scenario, case.sensor, case.duration_s)
-    return analyse(path, sensor, times_s=list(case.times_s), dt_s=case.dt_s, baro=_baro(path, case.baro_tau_s))
+    return _analyse(case, path, sensor, list(case.times_s))
 
 
 def history(case: Case, n_points: int = 300):
@@ -129,6 +191,15 @@ def history(case: Case, n_points: int = 300):
     return a.sigma()
 
 
+def aided_history(case: Case):
+    """The aided analysis of a case at the times that show the saw-tooth of the updates
+    and the outages' ends (`covana.report.aided_figures.history_times`)."""
+    from covana.report.aided_figures import history_times
+
+    path, sensor = load_case(case.scenario, case.sensor, case.duration_s)
+    return _analyse(case, path, sensor, history_times(path.duration_s, case_aiding(case)))
+
+
 def trade_table(case: Case, sensors, quantities, *, run=run_analysis):
     """Total 1-sigma of ``quantities`` at the last output time for each sensor (rows);
     ``run`` analyses a case (the page passes its cached `run_analysis`)."""
@@ -136,12 +207,19 @@ def trade_table(case: Case, sensors, quantities, *, run=run_analysis):
 
     rows = []
     for name in sensors:
-        a = run(Case(case.scenario, name, case.times_s, case.dt_s, case.baro_tau_s, case.duration_s,
-                     file_stamps(case.scenario, name)))
+        a = run(with_sensor(case, name))
         rows.append(pd.Series(a.sigma().iloc[-1][list(quantities)], name=name))
     df = pd.DataFrame(rows)
     df.index.name = f"sensor (1-sigma at {case.times_s[-1]:g} s)"
     return df
+
+
+def with_sensor(case: Case, sensor: str) -> Case:
+    """The case with another sensor (the files' stamps renewed)."""
+    import dataclasses
+
+    refs = (case.scenario, sensor) + ((case.aiding,) if case.aiding else ())
+    return dataclasses.replace(case, sensor=sensor, files=file_stamps(*refs))
 
 
 def linearity(case: Case):
@@ -181,6 +259,12 @@ def mode_table(case: Case):
 
 def _choose_file(st, label, key, suffixes):
     """A path typed or uploaded (uploads are kept in a temporary file for the session)."""
+    return _typed_or_uploaded(st, label, key, suffixes)[0]
+
+
+def _typed_or_uploaded(st, label, key, suffixes):
+    """(path, name) of a file typed or uploaded: an upload is kept in a temporary file for
+    the session, and its name is the uploaded file's own (None for a typed path)."""
     typed = st.sidebar.text_input(f"{label} file path", key=f"{key}_path", help=f"a {'/'.join(suffixes)} file")
     up = st.sidebar.file_uploader(f"or upload a {label} file", type=[s.lstrip(".") for s in suffixes],
                                   key=f"{key}_upload")
@@ -194,8 +278,8 @@ def _choose_file(st, label, key, suffixes):
         # named by content: two uploads of one name never overwrite each other
         target = folder / f"{hashlib.sha256(data).hexdigest()[:16]}-{os.path.basename(up.name)}"
         target.write_bytes(data)
-        return str(target)
-    return typed.strip()
+        return str(target), os.path.basename(up.name)
+    return typed.strip(), None
 
 
 def _number_columns(df, fmt="%.4g"):
@@ -236,20 +320,56 @@ def _sidebar(st):
     tau = sb.number_input("baro loop time constant (s)", min_value=1.0, value=100.0, step=10.0, key="baro_tau_s",
                           disabled=not damped)
     by = sb.radio("budget rows", ["group", "axis"], horizontal=True, key="by")
-    return scenario, duration_s, sensor, times_text, (dt or None), (tau if damped else None), by
+    sb.header("Aiding")
+    examples = example_aidings()
+    aid_choice = sb.selectbox("aiding", [NO_AIDING] + list(examples) + [FILE_CHOICE], index=0, key="aiding",
+                              help="a Kalman filter with measurements (docs/aiding.md); none: free inertial")
+    aiding = (None, None) if aid_choice == NO_AIDING else (examples[aid_choice], None) \
+        if aid_choice in examples else _typed_or_uploaded(st, "aiding", "aiding", [".toml"])
+    return scenario, duration_s, sensor, times_text, (dt or None), (tau if damped else None), by, aiding
+
+
+def _aided_history_panel(st, case, sensor, run):
+    """True (solid) and design (dashed) 1-sigma of the chosen sensors with the case's aiding,
+    the saw-tooth zoomed, outages shaded (`covana.report.aided_figures.fig_aided_history`);
+    ``run`` analyses a case (the page's cached `aided_history`)."""
+    from covana.report.aided_figures import fig_aided_history
+    from covana.sensors.catalogue import CATALOGUE
+
+    others = [s for s in sorted(CATALOGUE) if s != sensor]
+    more = st.multiselect("with the sensors", others, key="aided_history_sensors",
+                          help="each sensor with the same aiding and filter")
+    try:
+        analyses = {name: run(case if name == sensor else with_sensor(case, name)) for name in [sensor] + more}
+    except CovanaError as exc:
+        st.error(str(exc))
+        return
+    fig = fig_aided_history({os.path.basename(k): v for k, v in analyses.items()},
+                            title=f"{case_aiding(case).name}: true and design 1-sigma")
+    st.pyplot(fig, clear_figure=False)
+    a = analyses[sensor]
+    true, design = a.sigma(), a.design_sigma()
+    cols = [c for c in true.columns if c != "time_s"]
+    table = true.join(design[cols].add_prefix("design_"))
+    st.download_button("true and design history as CSV", table.to_csv(index=False),
+                       file_name="aided_sigma_history.csv", mime="text/csv")
 
 
 def render(st):
     """Build the page with the Streamlit module ``st`` (see `covana/gui_app.py`)."""
+    from covana.aided.tables import with_design_rows
     from covana.lincov.budget import BUDGET_QUANTITIES, budget, budget_table
     from covana.report.allan_figure import noise_terms_table
     from covana.sensors.catalogue import CATALOGUE
 
     st.set_page_config(page_title="covana", layout="wide")
     st.title("covana: SDINS error budget")
-    scenario, duration_s, sensor, times_text, dt_s, tau, by = _sidebar(st)
+    scenario, duration_s, sensor, times_text, dt_s, tau, by, (aiding_ref, aiding_name) = _sidebar(st)
     if not scenario or not sensor:
         st.info("Choose a trajectory and a sensor file in the sidebar.")
+        return
+    if aiding_ref == "":
+        st.info("Choose an aiding file in the sidebar (or the aiding none).")
         return
 
     @st.cache_resource(show_spinner=False, max_entries=32)
@@ -264,46 +384,74 @@ def render(st):
     def cached_linearity(case):
         return linearity(case)
 
+    @st.cache_resource(show_spinner=False, max_entries=16)
+    def cached_aided_history(case):
+        return aided_history(case)
+
     try:
         path, model = load_case(scenario, sensor, duration_s)
         times = parse_times(times_text, path.duration_s) if times_text.strip() else \
             tuple(cli.default_times(path.duration_s))
-        case = Case(scenario, sensor, times, dt_s, tau, duration_s, file_stamps(scenario, sensor))
+        if aiding_ref is None:
+            case = Case(scenario, sensor, times, dt_s, tau, duration_s, file_stamps(scenario, sensor))
+        else:
+            case = Case(scenario, sensor, times, dt_s, tau, duration_s,
+                        file_stamps(scenario, sensor, aiding_ref), aiding_ref, aiding_name)
+            aid = case_aiding(case)
         with st.spinner("propagating..."):
             a = cached_analysis(case)
     except CovanaError as exc:
         st.error(str(exc))
         return
+    aided = case.aiding is not None
 
     sig = a.sigma()
     last = sig.iloc[-1]
     st.caption(f"{sensor} on {scenario} ({path.duration_s:g} s), "
                f"{'baro-damped, tau ' + format(tau, 'g') + ' s' if tau else 'free inertial vertical channel'}, "
                f"{a.info['n_steps']} model steps of {a.info['dt_s']:g} s")
+    if aided:
+        st.write(f"Aided by **{aid.name}**" + (f" ({aid.description})" if aid.description else "")
+                 + ": every number is the Kalman filter's estimation error, the true 1-sigma of every source; "
+                 "the filter estimates " + (", ".join(aid.filter.estimate) or "the navigation states only") + ".")
+        unmodelled = list(dict.fromkeys(a.info.get("unmodelled") or ()))
+        st.write(("The filter does not model " + ", ".join(unmodelled) + " (neither estimated nor white): "
+                  "the true covariance counts them, the design covariance does not.") if unmodelled
+                 else "The filter models every stochastic term of the sensor.")
     cols = st.columns(len(HEADLINE))
     for col, (q, label) in zip(cols, HEADLINE):
         col.metric(f"{label} at {last.time_s:g} s", format_value(last[q]))
-    try:
-        lin = cached_linearity(case)
-    except CovanaError as exc:
-        st.error(str(exc))
+    if aided:  # the second-order tilt check is of the free-inertial model
+        st.caption("linearity check: of the free-inertial model only (not run with aiding)")
     else:
-        (st.caption if lin.passed else st.warning)(lin.summary())
+        try:
+            lin = cached_linearity(case)
+        except CovanaError as exc:
+            st.error(str(exc))
+        else:
+            (st.caption if lin.passed else st.warning)(lin.summary())
 
     tab_budget, tab_hist, tab_trade, tab_modes, tab_resp = st.tabs(
         ["Budget", "Sigma history", "Sensor trade", "Eigen-periods", "Response"])
 
     with tab_budget:
         long = budget(a, by=by)
+        after = ["total"]
+        if aided:  # the filter's belief and true / design after the total, as `covana budget --aiding`
+            long = with_design_rows(a, long)
+            after = ["total", "design", "ratio"]
         c1, c2 = st.columns(2)
         t_sel = c1.selectbox("time (s)", list(a.time_s), index=len(a.time_s) - 1, key="budget_time",
                              format_func=lambda t: f"{t:g}")
         q = c2.selectbox("sources ranked by", list(BUDGET_QUANTITIES),
                          index=list(BUDGET_QUANTITIES).index("horiz_m"), key="budget_quantity")
         table = budget_table(long, t_sel)
-        ranked = table.drop("total").sort_values(q, ascending=False).index.tolist() + ["total"]
+        ranked = table.drop(after).sort_values(q, ascending=False).index.tolist() + after
         st.dataframe(table.loc[ranked], width="stretch", column_config=_number_columns(table))
-        share = budget_table(long, t_sel, value="percent")[q].drop("total")
+        if aided:
+            st.caption("total: the true 1-sigma (every source); design: what the filter believes; "
+                       "ratio: total / design (> 1: the filter is optimistic)")
+        share = budget_table(long, t_sel, value="percent")[q].drop(after)
         share = share[share > 0].rename("percent").rename_axis("source").reset_index()
         st.bar_chart(share, x="source", y="percent", horizontal=True, sort="-percent",
                      x_label="", y_label=f"percent of the variance of {q} at {t_sel:g} s")
@@ -314,11 +462,13 @@ def render(st):
                 st.dataframe(terms, width="stretch", hide_index=True)
 
     with tab_hist:
+        if aided:
+            _aided_history_panel(st, case, sensor, cached_aided_history)
         chosen = st.multiselect("quantities (1-sigma)", list(BUDGET_QUANTITIES) + ["cep50_m"],
                                 default=list(HISTORY_DEFAULT), key="history_quantities")
         if chosen:
             try:
-                h = cached_history(case)
+                h = cached_aided_history(case).sigma() if aided else cached_history(case)
             except CovanaError as exc:
                 st.error(str(exc))
             else:

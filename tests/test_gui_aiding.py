@@ -1,0 +1,324 @@
+"""The GUI's aiding choice (issue 11 item 5): the page shows the library's aided numbers.
+
+Driven headless with Streamlit's AppTest.  With an example aiding file the Budget tab
+must show the budget of the Kalman filter's estimation error that
+`covana.aided.closed_loop.analyse_aided` and `covana.lincov.budget.budget` give on the
+same path, sensor and baro loop (computed here independently of the page), followed by
+the filter's design 1-sigma (read here from ``design_sigma()`` itself, not through
+`covana.aided.tables`) and the true / design ratio; a bad uploaded aiding file is one
+red line naming the file and the key; with the aiding none the page is the free-inertial
+page, number for number.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_gui import (  # the served page's machinery
+    CHROMIUM,
+    _end_group,
+    _free_port,
+    _served,
+)
+
+from covana.aided.aiding import load_aiding
+from covana.aided.closed_loop import analyse_aided
+from covana.app.gui import APP, FILE_CHOICE, NO_AIDING
+from covana.lincov.budget import budget, budget_table
+from covana.lincov.propagate import analyse
+from covana.nav.strapdown import BaroLoop
+from covana.nav.trajectory import scenario
+from covana.sensors.catalogue import load_sensor
+
+AppTest = pytest.importorskip("streamlit.testing.v1").AppTest
+ROOT = Path(__file__).resolve().parents[1]
+GNSS_OUTAGE = ROOT / "examples" / "aiding-gnss-outage.toml"
+TIMES = [150.0, 300.0, 600.0]  # the page's default output times on the 600 s flight
+# The page and this test call the same library functions on the same inputs: only float
+# rounding may differ (1e-9 relative is far above it and far below any physical change,
+# e.g. the 22 % by which the true horizontal sigma exceeds the design one at 600 s).
+RTOL = 1e-9
+
+pytestmark = pytest.mark.skipif(not GNSS_OUTAGE.is_file(), reason="needs the repository's examples/ folder")
+
+
+def _page():
+    at = AppTest.from_file(str(APP), default_timeout=180)
+    at.run()
+    return at
+
+
+def _no_trouble(at):
+    assert not at.exception, [e.value for e in at.exception]
+    assert not at.error, [e.value for e in at.error]
+
+
+def _aided_page(sensor="nav-rlg", example=GNSS_OUTAGE.name):
+    at = _page()
+    at.selectbox(key="sensor").set_value(sensor)
+    at.selectbox(key="aiding").set_value(example).run()
+    _no_trouble(at)
+    return at
+
+
+def _snapshot(at) -> dict:
+    """Everything the page shows in its main area, comparable with ==."""
+    return {
+        "title": [t.value for t in at.title],
+        "metrics": [(m.label, m.value) for m in at.metric],
+        "captions": [c.value for c in at.caption],
+        "markdown": [m.value for m in at.markdown],
+        "warnings": [w.value for w in at.warning],
+        "info": [i.value for i in at.info],
+        "tabs": [t.label for t in at.tabs],
+        "tables": [d.value.to_csv() for d in at.dataframe],
+        "images": len(at.get("image")),
+    }
+
+
+def test_gnss_outage_example_budget_is_the_librarys():
+    at = _aided_page()
+    path, sensor = scenario("flight"), load_sensor("nav-rlg")
+    aiding = load_aiding(GNSS_OUTAGE)
+    a = analyse_aided(path, sensor, aiding, times_s=TIMES, baro=BaroLoop.at_path_start(path, 100.0))
+    expected = budget_table(budget(a), TIMES[-1])
+    shown = at.tabs[0].dataframe[0].value
+    # the sources ranked, then total, design and ratio (as `covana budget --aiding`)
+    assert list(shown.index[-3:]) == ["total", "design", "ratio"]
+    assert sorted(shown.index[:-2]) == sorted(expected.index)
+    assert "aiding.gnss_position" in shown.index and "gyro.bias" in shown.index
+    assert list(shown.columns) == list(expected.columns)
+    for row in ("total", "aiding.gnss_position"):
+        np.testing.assert_allclose(shown.loc[row].to_numpy(float), expected.loc[row].to_numpy(float),
+                                   rtol=RTOL, atol=0.0, err_msg=row)
+    design = a.design_sigma().iloc[-1]  # at 600 s
+    assert design.time_s == TIMES[-1]
+    cols = list(expected.columns)
+    np.testing.assert_allclose(shown.loc["design", cols].to_numpy(float), design[cols].to_numpy(float),
+                               rtol=RTOL, atol=0.0)
+    ratio = expected.loc["total", cols].to_numpy(float) / design[cols].to_numpy(float)
+    np.testing.assert_allclose(shown.loc["ratio", cols].to_numpy(float), ratio, rtol=RTOL, atol=0.0)
+    # the filter is optimistic here (it does not model the bias instability and the rate random walks)
+    assert shown.loc["ratio", "horiz_m"] > 1.05
+    # the headline numbers are the true sigma of the estimation error, not the free-inertial one
+    sig = a.sigma().iloc[-1]
+    (m,) = [m for m in at.metric if m.label == "horizontal DRMS (m) at 600 s"]
+    assert float(m.value.replace(",", "")) == pytest.approx(sig.horiz_m, rel=1e-3)  # 4 digits shown
+    # the terms the filter does not model, each named once
+    unmodelled = list(dict.fromkeys(a.info["unmodelled"]))
+    assert unmodelled  # this sensor has them: the line below is really checked
+    (line,) = [md.value for md in at.markdown if md.value.startswith("The filter does not model")]
+    assert line.startswith("The filter does not model " + ", ".join(unmodelled) + " (")
+    # the history tab draws the true and design history (one figure)
+    assert len(at.tabs[1].get("image")) == 1
+
+
+def test_aided_budget_by_time_and_axis():
+    """At the end of the outage (360 s, not a default time: typed), by axis."""
+    at = _page()
+    at.selectbox(key="sensor").set_value("nav-rlg")
+    at.selectbox(key="aiding").set_value(GNSS_OUTAGE.name)
+    at.text_input(key="times").input("300, 360")
+    at.radio(key="by").set_value("axis").run()
+    _no_trouble(at)
+    path = scenario("flight")
+    a = analyse_aided(path, load_sensor("nav-rlg"), load_aiding(GNSS_OUTAGE), times_s=[300.0, 360.0],
+                      baro=BaroLoop.at_path_start(path, 100.0))
+    expected = budget_table(budget(a, by="axis"), 360.0)
+    shown = at.tabs[0].dataframe[0].value
+    assert sorted(shown.index[:-2]) == sorted(expected.index)
+    np.testing.assert_allclose(shown.loc[expected.index].to_numpy(float), expected.to_numpy(float),
+                               rtol=RTOL, atol=0.0)
+    design = a.design_sigma().iloc[-1]
+    assert shown.loc["design", "horiz_m"] == pytest.approx(design.horiz_m, rel=RTOL)
+
+
+BAD = {
+    "zero sigma": ('[[measurement]]\ntype = "gnss_position"\nsigma = "0 m"\nrate = "1 Hz"\n',
+                   "bad.toml: measurement[0].sigma: expected a value > 0 m"),
+    "unknown type": ('[[measurement]]\ntype = "gps"\nsigma = "1 m"\nrate = "1 Hz"\n',
+                     "bad.toml: measurement[0].type: unknown value 'gps'"),
+    "not TOML": ('[[measurement]\ntype = "zupt"\n', "bad.toml: not a valid TOML file"),
+    "no such term": (('[[measurement]]\ntype = "gnss_position"\nsigma = "1 m"\nrate = "1 Hz"\n'
+                      '[filter]\nestimate = ["gyro.no_such_term"]\n'), "filter.estimate"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD))
+def test_bad_uploaded_aiding_file_is_one_red_line(name):
+    text, message = BAD[name]
+    at = _page()
+    at.selectbox(key="aiding").set_value(FILE_CHOICE).run()
+    (up,) = [u for u in at.sidebar.file_uploader if "aiding" in u.label]
+    up.set_value(("bad.toml", text.encode(), "application/toml")).run()
+    assert not at.exception, [e.value for e in at.exception]
+    assert len(at.error) == 1, [e.value for e in at.error]
+    shown = at.error[0].value
+    assert message in shown and "\n" not in shown and "bad.toml" in shown
+    assert "covana-gui" not in shown  # not the temporary copy's path
+    assert not at.metric  # nothing half-computed is shown
+
+
+def test_aiding_none_is_the_free_inertial_page():
+    """The default is no aiding; the page shows the free-inertial library numbers, and after
+    an aided run, choosing none again gives the same page as a fresh one."""
+    at = _page()
+    _no_trouble(at)
+    assert at.selectbox(key="aiding").value == NO_AIDING
+    fresh = _snapshot(at)
+    path = scenario("flight")
+    a = analyse(path, load_sensor("dtg-t100"), times_s=TIMES, baro=BaroLoop.at_path_start(path, 100.0))
+    expected = budget_table(budget(a), TIMES[-1])
+    shown = at.tabs[0].dataframe[0].value
+    assert sorted(shown.index) == sorted(expected.index) and shown.index[-1] == "total"
+    np.testing.assert_allclose(shown.loc[expected.index].to_numpy(float), expected.to_numpy(float),
+                               rtol=RTOL, atol=0.0)
+    assert not any(md.startswith(("Aided by", "The filter")) for md in fresh["markdown"])
+    assert fresh["images"] == 0 and any(w.startswith("linear model doubtful") for w in fresh["warnings"])
+    at.selectbox(key="aiding").set_value(GNSS_OUTAGE.name).run()
+    _no_trouble(at)
+    assert _snapshot(at) != fresh  # the comparison below can fail
+    at.selectbox(key="aiding").set_value(NO_AIDING).run()
+    _no_trouble(at)
+    assert _snapshot(at) == fresh
+
+
+def test_every_example_aiding_runs():
+    """Each example aiding file of the repository on a case it suits: no error, the
+    design and ratio rows present.  The ZUPT alignment needs a start at rest."""
+    at = _page()
+    at.selectbox(key="sensor").set_value("nav-rlg")
+    at.selectbox(key="aiding").set_value("aiding-gnss-heading.toml").run()
+    _no_trouble(at)
+    assert list(at.tabs[0].dataframe[0].value.index[-3:]) == ["total", "design", "ratio"]
+    at.selectbox(key="aiding").set_value(NO_AIDING)  # not GNSS at 1 Hz over the default 41 h at rest
+    at.selectbox(key="scenario").set_value("stationary").run()
+    at.number_input(key="duration_h").set_value(0.2)  # 720 s: the 600 s of ZUPTs and 120 s after
+    at.selectbox(key="aiding").set_value("aiding-zupt-alignment.toml").run()
+    _no_trouble(at)
+    assert list(at.tabs[0].dataframe[0].value.index[-3:]) == ["total", "design", "ratio"]
+
+
+# -------------------------------------------------------------------------------------------------
+# the served page in a real browser (as tests/test_gui.py's, with the same skip)
+
+_AIDING_BOX = ("(() => {const b = [...document.querySelectorAll('[data-testid=stSelectbox]')]"
+               ".find(e => e.innerText.split('\\n')[0].trim() === 'aiding');"
+               " if (!b) return null; b.scrollIntoView({block: 'center'}); const r = b.getBoundingClientRect();"  # the box: the bottom of the widget
+               " return JSON.stringify({x: r.x + r.width / 2, y: r.y + r.height - 18});})()")
+_OPTION = ("(() => {const o = [...document.querySelectorAll('[role=option]')].find(e => e.innerText.trim() === "
+           "'%s'); if (!o) return null; const r = o.getBoundingClientRect();"
+           " return JSON.stringify({x: r.x + r.width / 2, y: r.y + r.height / 2});})()")
+_STATE = ("JSON.stringify({text: document.body ? document.body.innerText : '',"
+          " running: !!document.querySelector('[data-testid=stStatusWidgetRunningIcon]'),"
+          " exceptions: document.querySelectorAll('[data-testid=stException]').length,"
+          " images: document.querySelectorAll('[data-testid=stImage] img, [data-testid=stImage]').length})")
+
+
+async def _aided_screenshot(ws_url: str, example: str, out: Path, timeout_s: float) -> dict:
+    """Over the DevTools protocol: wait for the page, choose ``example`` in the aiding box with
+    real mouse clicks, wait for the aided page (the figure drawn), open the history tab,
+    screenshot the Budget tab (aided-budget.png beside ``out``) and the history tab
+    (``out``); the page's state then."""
+    import asyncio
+    import base64
+    import json
+    import time
+
+    from tornado.websocket import websocket_connect
+
+    ws = await websocket_connect(ws_url, max_message_size=1 << 27)
+    ids = iter(range(1, 10 ** 6))
+
+    async def call(method, **params):
+        n = next(ids)
+        ws.write_message(json.dumps({"id": n, "method": method, "params": params}))
+        while True:
+            msg = json.loads(await ws.read_message())
+            if msg.get("id") == n:
+                return msg.get("result", {})
+
+    async def value(expr):
+        r = await call("Runtime.evaluate", expression=expr, returnByValue=True)
+        v = r.get("result", {}).get("value")
+        return None if v is None else json.loads(v)
+
+    async def until(expr, ok):
+        while time.monotonic() < deadline:
+            v = await value(expr)
+            if v is not None and ok(v):
+                return v
+            await asyncio.sleep(0.5)
+        return await value(expr)
+
+    async def click(at):
+        for kind in ("mousePressed", "mouseReleased"):
+            await call("Input.dispatchMouseEvent", type=kind, x=at["x"], y=at["y"], button="left", clickCount=1)
+
+    deadline = time.monotonic() + timeout_s
+    try:
+        await call("Emulation.setDeviceMetricsOverride", width=1500, height=1300, deviceScaleFactor=1, mobile=False)
+        await until(_STATE, lambda s: "horizontal DRMS" in s["text"] and not s["running"])
+        box = await until(_AIDING_BOX, lambda v: True)
+        await click(box)
+        option = await until(_OPTION % example, lambda v: True)
+        await click(option)
+        await asyncio.sleep(1.0)
+        await until(_STATE, lambda s: "Aided by" in s["text"] and not s["running"])
+        await asyncio.sleep(1.0)
+        shot = await call("Page.captureScreenshot", format="png")
+        out.with_name("aided-budget.png").write_bytes(base64.b64decode(shot["data"]))
+        tab = await until("(() => {const t = [...document.querySelectorAll('[role=tab]')].find(e => "
+                          "e.innerText.trim() === 'Sigma history'); if (!t) return null;"
+                          " const r = t.getBoundingClientRect(); return JSON.stringify({x: r.x + r.width / 2,"
+                          " y: r.y + r.height / 2});})()", lambda v: True)
+        await click(tab)
+        state = await until(_STATE, lambda s: s["images"] > 0 and not s["running"])
+        await asyncio.sleep(1.0)  # the image decoded
+        shot = await call("Page.captureScreenshot", format="png")
+        out.write_bytes(base64.b64decode(shot["data"]))
+        return state
+    finally:
+        ws.close()
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="needs a headless chromium (apt-get install chromium)")
+def test_the_served_page_with_aiding_renders(tmp_path):
+    """A real browser chooses the GNSS outage example with mouse clicks: the aided page is
+    shown (the unmodelled terms line, the design and ratio rows, the true vs design figure),
+    with no exception box; screenshots aided-budget.png and aided-page.png (the history tab)
+    are kept in the test's folder."""
+    import asyncio
+    import json
+    import subprocess
+    import time
+    import urllib.request
+
+    port, devtools = _free_port(), _free_port()
+    shot = tmp_path / "aided-page.png"
+    with _served(port):
+        browser = subprocess.Popen([CHROMIUM, "--headless", "--disable-gpu", "--no-sandbox",
+                                    f"--remote-debugging-port={devtools}", f"--user-data-dir={tmp_path / 'profile'}",
+                                    f"http://127.0.0.1:{port}/"],
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        try:
+            deadline = time.monotonic() + 60
+            while True:
+                try:
+                    with urllib.request.urlopen(f"http://127.0.0.1:{devtools}/json/list", timeout=2) as r:
+                        pages = [t for t in json.load(r) if t["type"] == "page"]
+                    if pages:
+                        break
+                except OSError:
+                    pass
+                if browser.poll() is not None or time.monotonic() > deadline:
+                    pytest.fail("chromium's DevTools endpoint did not come up")
+                time.sleep(0.2)
+            state = asyncio.run(_aided_screenshot(pages[0]["webSocketDebuggerUrl"], GNSS_OUTAGE.name, shot, 150))
+        finally:
+            _end_group(browser.pid, grace_s=5)
+            browser.wait(timeout=30)
+    assert state["exceptions"] == 0, state["text"][-2000:]
+    text = state["text"]
+    assert "Aided by gnss-1hz-outage" in text and "The filter does not model" in text
+    assert state["images"] > 0 and shot.stat().st_size > 10_000
