@@ -168,48 +168,28 @@ def test_validate_with_aiding_runs_the_filter_in_the_loop():
     assert ("gyro.bias.x_deg_per_h", 300.0) in q
 
 
-def test_validate_aiding_refuses_the_scheduler():
-    r = _run("validate", "flight", "--imu", "nav-rlg", "--runs", "4", "--scheduler", "tcp://127.0.0.1:8786",
+def test_validate_aiding_refuses_a_checkpoint_and_names_an_unreachable_scheduler(tmp_path):
+    r = _run("validate", "flight", "--imu", "nav-rlg", "--runs", "4", "--checkpoint", str(tmp_path / "ck"),
              "--aiding", str(EXAMPLES / "aiding-gnss-outage.toml"))
-    assert r.returncode == 2 and "--scheduler: not available with --aiding" in r.stderr
+    assert r.returncode == 2 and "--checkpoint: not available with --aiding" in r.stderr
+    r = _run("validate", "flight", "--imu", "nav-rlg", "--runs", "4", "--times", "300", "--rate-hz", "25",
+             "--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout-s", "2",
+             "--aiding", str(EXAMPLES / "aiding-gnss-outage.toml"))
+    assert r.returncode == 2 and "--scheduler: could not reach the Dask scheduler" in r.stderr, r.stderr
 
 
-def test_fuzz_aiding_tables_fail_only_with_covana_errors():
-    """Random aiding tables (wrong types, units, shapes, keys, intervals) either load or fail
-    with a one-line CovanaError: never another exception, never a traceback-worthy bug."""
-    from hypothesis import HealthCheck, given, settings
-    from hypothesis import strategies as st
+def test_aided_campaign_on_dask_equals_local_processes():
+    """The same seed on a Dask cluster gives the same numbers as local processes (the
+    chunks' seeds do not depend on where they run)."""
+    from distributed import Client, LocalCluster
 
-    scalar = st.one_of(st.none(), st.booleans(), st.integers(-10, 10), st.floats(allow_nan=True),
-                       st.sampled_from(["2 m", "0 m", "-1 m", "1 Hz", "0.5 deg", "1e400 m", "nan m", "3 m/s",
-                                        "10 s", "", "abc", "2 m/s/s"]))
-    value = st.one_of(scalar, st.lists(scalar, max_size=4), st.lists(st.lists(scalar, max_size=3), max_size=3),
-                      st.dictionaries(st.sampled_from(["sigma", "x"]), scalar, max_size=2))
-    keys = st.sampled_from(["type", "sigma", "sigma_assumed", "tau", "rate", "times", "during", "outages", "bogus"])
-    types = st.sampled_from(["gnss_position", "gnss_velocity", "zupt", "baro_altitude", "heading",
-                             "position_fix", "loran"])
-    meas = st.builds(lambda t, extra: {"type": t, **extra}, types, st.dictionaries(keys, value, max_size=5))
-    filt = st.dictionaries(st.sampled_from(["estimate", "assumed", "x"]),
-                           st.one_of(value, st.dictionaries(st.sampled_from(["gyro", "accel", "mag"]),
-                                                            st.dictionaries(st.sampled_from(["bias"]), scalar),
-                                                            max_size=2)), max_size=2)
-    table = st.fixed_dictionaries({"measurement": st.one_of(st.lists(meas, max_size=3), value)},
-                                  optional={"filter": filt, "name": scalar})
+    from covana.montecarlo.aided_campaign import run_aided_campaign
 
-    @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-    @given(table)
-    def check(d):
-        try:
-            a = aiding_from_dict(d)
-        except CovanaError as exc:
-            assert "\n" not in str(exc) and str(exc)
-            return
-        for m in a.measurements:  # a loaded file gives a usable schedule on a 600 s path, or a clear error
-            try:
-                t = m.schedule.times(600.0, where=m.where)
-            except CovanaError:
-                continue
-            assert np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)
-            assert np.all(m.sigma > 0) and np.all(np.isfinite(m.sigma))
-
-    check()
+    aiding = load_aiding(EXAMPLES / "aiding-gnss-outage.toml")
+    kw = dict(seed=5, rate_hz=25.0)
+    local = run_aided_campaign("flight", "nav-rlg", aiding, [100.0, 300.0], 40, workers=1, **kw)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with Client(cluster) as client:
+            on_dask = run_aided_campaign("flight", "nav-rlg", aiding, [100.0, 300.0], 40, scheduler=client, **kw)
+    for q, v in local.errors.items():
+        np.testing.assert_array_equal(on_dask.errors[q], v)

@@ -11,7 +11,6 @@ the long ones anyway).
 
 from __future__ import annotations
 
-import os
 import sys
 
 import numpy as np
@@ -371,9 +370,13 @@ def _run_campaign(args, campaign):
     from covana.montecarlo.campaign import run_campaign
 
     # the campaign estimates its own memory and time before it allocates (estimate_campaign)
-    call = (lambda: run_campaign(campaign, args.runs, seed=args.seed, workers=args.workers,
-                                 scheduler=args.scheduler, progress=sys.stderr.isatty(),
-                                 checkpoint=args.checkpoint, **_limits(args)))
+    return _on_scheduler(args, lambda: run_campaign(campaign, args.runs, seed=args.seed, workers=args.workers,
+                                                    scheduler=args.scheduler, progress=sys.stderr.isatty(),
+                                                    checkpoint=args.checkpoint, **_limits(args)))
+
+
+def _on_scheduler(args, call):
+    """``call()``, with --scheduler's connection timeout and an unreachable scheduler as one line."""
     if args.scheduler is None:
         return call()
     import dask.config
@@ -408,7 +411,7 @@ def cmd_validate(args) -> int:
     baro = _baro(args, path)
     _check_analysis(args, path, sensor, len(times), option="--times", baro=baro)
     if getattr(args, "aiding", None) is not None:
-        return _validate_aided(args, sensor, times)
+        return _validate_aided(args, path, sensor, times)
     campaign = Campaign(args.scenario, sensor, tuple(times), rate_hz=args.rate_hz,
                         baro_tau_s=None if args.no_baro else args.baro_tau_s)
     result = _run_campaign(args, campaign)
@@ -432,22 +435,33 @@ def cmd_validate(args) -> int:
     return 0 if bool(table.consistent.all()) and bool(ne.consistent.all()) else 1
 
 
-def _validate_aided(args, sensor, times) -> int:
+def _aided_duration(path, aiding, times):
+    """The simulated span of an aided campaign: a stationary scenario (41 h built in) only to
+    its last output time or aiding interval, a moving one as it is (None)."""
+    from covana.lincov.propagate import is_stationary
+
+    if not is_stationary(path):
+        return None
+    ends = [b for m in aiding.measurements for _, b in (m.schedule.during or ()) + m.schedule.outages]
+    ends += [t for m in aiding.measurements for t in (m.schedule.times_s or ())]
+    return float(min(path.duration_s, max(list(times) + ends)))
+
+
+def _validate_aided(args, path, sensor, times) -> int:
     """``validate --aiding``: the EKF in the loop against the true (and design) covariance."""
     import json
 
     from covana.montecarlo.aided_campaign import aided_analysis, run_aided_campaign, validate_aided
     from covana.montecarlo.campaign import nees
 
-    for flag, value in (("--scheduler", args.scheduler), ("--checkpoint", args.checkpoint)):
-        if value is not None:
-            raise CovanaValueError(f"{flag}: not available with --aiding yet (the aided campaign runs on local "
-                                   f"processes, --workers)")
+    if args.checkpoint is not None:
+        raise CovanaValueError("--checkpoint: not available with --aiding yet (an aided campaign runs on local "
+                               "processes or a Dask scheduler, without checkpoints)")
     aiding = _aiding(args)
-    result = run_aided_campaign(args.scenario, sensor, aiding, times, args.runs, seed=args.seed,
-                                rate_hz=args.rate_hz, workers=args.workers,
-                                baro_tau_s=None if args.no_baro else args.baro_tau_s,
-                                duration_s=float(max(times)))  # the 41 h stationary scenario: only to the last time
+    result = _on_scheduler(args, lambda: run_aided_campaign(
+        args.scenario, sensor, aiding, times, args.runs, seed=args.seed, rate_hz=args.rate_hz,
+        workers=args.workers, scheduler=args.scheduler, baro_tau_s=None if args.no_baro else args.baro_tau_s,
+        duration_s=_aided_duration(path, aiding, times)))
     a = aided_analysis(result)
     _euler_note(a)
     table = validate_aided(result, a, confidence=args.confidence)

@@ -255,7 +255,7 @@ def _earth():
 def run_aided_campaign(scenario, sensor, aiding, times_s, runs: int, *, seed: int = 0, rate_hz: float = 50.0,
                        workers: int | None = None, dt_filter_s: float | None = None,
                        baro_tau_s: float | None = 100.0, duration_s: float | None = None,
-                       progress=None) -> MonteCarloResult:
+                       progress=None, scheduler=None) -> MonteCarloResult:
     """Run a Monte Carlo campaign of the aided navigator (the EKF in the loop).
 
     Parameters
@@ -289,6 +289,9 @@ def run_aided_campaign(scenario, sensor, aiding, times_s, runs: int, *, seed: in
         schedules are those of the path of this duration.
     progress : callable, optional
         ``progress(runs_done, runs)``.
+    scheduler : str or distributed.Client, optional
+        A Dask scheduler: the chunks run as its tasks (deterministic keys, one retry),
+        with the same seeds as on local processes, hence the same numbers.
 
     Returns
     -------
@@ -333,7 +336,12 @@ def run_aided_campaign(scenario, sensor, aiding, times_s, runs: int, *, seed: in
         if callable(progress):
             progress(done[0], n_runs)
 
-    _cp._run_local(args, store, _cp._groups(range(len(sizes)), nw), nw, runner=run_aided_chunks)
+    if scheduler is not None:
+        _cp._run_dask(c, n_runs, args, store, range(len(sizes)), scheduler, seed=seed, max_memory_gb=None,
+                      runner=run_aided_chunks)
+        nw = "dask"
+    else:
+        _cp._run_local(args, store, _cp._groups(range(len(sizes)), nw), nw, runner=run_aided_chunks)
     names = [q for q in results[0] if q not in ("time_s", "updates")]
     errors = {q: np.concatenate([r[q] for r in results], axis=1) for q in names}
     info = {"chunks": len(sizes), "chunk_runs": CHUNK_RUNS, "aiding": aiding, "dt_filter_s": float(dt_filter_s),

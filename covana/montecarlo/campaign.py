@@ -544,13 +544,14 @@ def _run_local(args, store, groups, nw, *, runner=None):
     ex.shutdown(wait=True)
 
 
-def _run_dask(campaign, n_runs, args, store, todo, scheduler, *, seed, max_memory_gb):
+def _run_dask(campaign, n_runs, args, store, todo, scheduler, *, seed, max_memory_gb, runner=None):
     """The groups as Dask tasks, stored as they finish; returns the planned estimate.
 
     Each group is one task with a deterministic key; a worker that dies takes
     its running and stored tasks with it and the scheduler runs them again on
     the others (``distributed.scheduler.allowed-failures`` deaths per task), with
-    the same seeds, hence the same numbers."""
+    the same seeds, hence the same numbers.  ``runner``: the worker function
+    (default :func:`run_chunks`; the aided campaign passes its own)."""
     try:
         from dask.base import tokenize
         from distributed import Client, as_completed
@@ -574,8 +575,9 @@ def _run_dask(campaign, n_runs, args, store, todo, scheduler, *, seed, max_memor
             limit = float("inf")  # the workers set no limit: nothing to check against
         est = _plan(campaign, n_runs, 1, True, limit=limit, threads=per_worker)
         groups = _groups(todo, threads, -(-est.batch_runs // CHUNK_RUNS))
-        token = tokenize(campaign, seed, CHUNK_RUNS)
-        futs = [client.submit(run_chunks, *args(g), retries=1,
+        runner = run_chunks if runner is None else runner
+        token = tokenize(campaign, seed, CHUNK_RUNS, runner.__name__)
+        futs = [client.submit(runner, *args(g), retries=1,
                               key=f"covana-montecarlo-{g[0]}-{g[-1]}-{tokenize(token, g, args(g)[2])}")
                 for g in groups]
         index = {f.key: g for f, g in zip(futs, groups)}
