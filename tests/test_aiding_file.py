@@ -193,3 +193,45 @@ def test_aided_campaign_on_dask_equals_local_processes():
             on_dask = run_aided_campaign("flight", "nav-rlg", aiding, [100.0, 300.0], 40, scheduler=client, **kw)
     for q, v in local.errors.items():
         np.testing.assert_array_equal(on_dask.errors[q], v)
+
+
+def test_fuzz_aiding_tables_fail_only_with_covana_errors():
+    """Random aiding tables (wrong types, units, shapes, keys, intervals) either load or fail
+    with a one-line CovanaError: never another exception, never a traceback-worthy bug."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    scalar = st.one_of(st.none(), st.booleans(), st.integers(-10, 10), st.floats(allow_nan=True),
+                       st.sampled_from(["2 m", "0 m", "-1 m", "1 Hz", "0.5 deg", "1e400 m", "nan m", "3 m/s",
+                                        "10 s", "", "abc", "2 m/s/s"]))
+    value = st.one_of(scalar, st.lists(scalar, max_size=4), st.lists(st.lists(scalar, max_size=3), max_size=3),
+                      st.dictionaries(st.sampled_from(["sigma", "x"]), scalar, max_size=2))
+    keys = st.sampled_from(["type", "sigma", "sigma_assumed", "tau", "rate", "times", "during", "outages", "bogus"])
+    types = st.one_of(st.sampled_from(["gnss_position", "gnss_velocity", "zupt", "baro_altitude", "heading",
+                                       "position_fix", "loran"]), value)
+    meas = st.builds(lambda t, extra: {"type": t, **extra}, types, st.dictionaries(keys, value, max_size=5))
+    filt = st.dictionaries(st.sampled_from(["estimate", "assumed", "x"]),
+                           st.one_of(value, st.dictionaries(st.sampled_from(["gyro", "accel", "mag"]),
+                                                            st.dictionaries(st.sampled_from(["bias"]), scalar),
+                                                            max_size=2)), max_size=2)
+    table = st.fixed_dictionaries({"measurement": st.one_of(st.lists(meas, max_size=3), value)},
+                                  optional={"filter": filt, "name": scalar})
+
+    @settings(max_examples=1000, deadline=None, derandomize=True, database=None,
+              suppress_health_check=[HealthCheck.too_slow])
+    @given(table)
+    def check(d):
+        try:
+            a = aiding_from_dict(d)
+        except CovanaError as exc:
+            assert "\n" not in str(exc) and str(exc)
+            return
+        for m in a.measurements:  # a loaded file gives a usable schedule on a 600 s path, or a clear error
+            try:
+                t = m.schedule.times(600.0, where=m.where)
+            except CovanaError:
+                continue
+            assert np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)
+            assert np.all(m.sigma > 0) and np.all(np.isfinite(m.sigma))
+
+    check()

@@ -187,6 +187,9 @@ def _measurement(d, i: int, source: str, label: str):
     if "type" not in d:
         raise CovanaValueError(f"measurement[{i}].type: missing; valid types: {', '.join(TYPES)}")
     kind = d["type"]
+    if not isinstance(kind, str):
+        raise CovanaTypeError(f"measurement[{i}].type: expected a string, one of {', '.join(TYPES)}; "
+                              f"found {_show(kind)}")
     if kind not in TYPES:
         raise choice_error(f"measurement[{i}].type", kind, TYPES)
     cls = TYPES[kind]
@@ -272,7 +275,7 @@ def aiding_from_dict(d: dict, *, source: str = "<dict>") -> Aiding:
         counts: dict[str, int] = {}
         ms = []
         for i, m in enumerate(raw):
-            kind = m.get("type") if isinstance(m, dict) else None
+            kind = m.get("type") if isinstance(m, dict) and isinstance(m.get("type"), str) else None
             k = counts.get(kind, 0)
             counts[kind] = k + 1
             label = f"{kind}" if k == 0 else f"{kind}[{k}]"
