@@ -130,6 +130,14 @@ class ReportDocument:
         self.blocks: list = []
         #: seconds spent computing and laying out the report
         self.runtime_s = float("nan")
+        #: extra text files written beside the pages (name -> text), e.g. the run's timings
+        self.files: dict[str, str] = {}
+
+    def attach(self, name: str, text: str):
+        """Write ``text`` as the file ``name`` into the report folder (not part of the pages)."""
+        if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", name) or name in ("README.md", "index.html", MARKER):
+            raise CovanaValueError(f"attach: {name!r} is not a plain file name of its own for the report folder")
+        self.files[name] = text
 
     def heading(self, text: str, level: int = 2):
         self.blocks.append(("h", level, text))
@@ -230,6 +238,8 @@ class ReportDocument:
                 (tmp / f"{f.name}.png").write_bytes(f.png)
             (tmp / "README.md").write_text(self.to_markdown(), encoding="utf-8")
             (tmp / "index.html").write_text(self.to_html(), encoding="utf-8")
+            for name, text in self.files.items():
+                (tmp / name).write_text(text, encoding="utf-8")
             (tmp / MARKER).write_text("written by covana report; this folder is replaced as a whole\n",
                                       encoding="utf-8")
             os.chmod(tmp, 0o755)

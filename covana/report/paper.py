@@ -54,6 +54,14 @@ from covana.report.tables import (
 
 #: Default output folder of the paper's report (relative to the current directory).
 DEFAULT_OUT = os.path.join("reports", "paper")
+#: The file of the report folder with the seconds per step (git-ignored: it changes every run).
+RUNTIME_FILE = "runtime.md"
+
+
+def timing_markdown(log, total_s: float) -> str:
+    """The seconds per step of a :class:`Steps` log as a Markdown table, and the total."""
+    rows = "".join(f"| {what} | {sec:.1f} |\n" for what, sec in log)
+    return f"| step | seconds |\n|:---|---:|\n{rows}\nTotal {total_s:.1f} s before writing.\n"
 
 
 # ---------------------------------------------------------------------------
@@ -191,9 +199,11 @@ def paper_document(*, quick: bool = False, progress: bool = True, seed: int = 0,
     doc.heading("How this report was made")
     import pandas as pd
 
-    log = pd.DataFrame(steps.log, columns=["step", "seconds"])
-    doc.table("table-runtime", "Runtime per step", log, floatfmt=".1f",
-              note=f"Total {time.perf_counter() - t_start:.1f} s before writing.")
+    doc.table("table-runtime", "Steps", pd.DataFrame({"step": [w for w, _ in steps.log]}), text=True,
+              note=f"The seconds per step are in `{RUNTIME_FILE}` beside this page (not committed: timings "
+                   "change from run to run, the page does not).")
+    total = time.perf_counter() - t_start
+    doc.attach(RUNTIME_FILE, f"# Runtime of `covana report`\n\n{timing_markdown(steps.log, total)}")
     doc.runtime_s = time.perf_counter() - t_start
     return doc
 
