@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from concurrent.futures import ThreadPoolExecutor
+
 from covana.aided.kernel import event_pass
 from covana.aided.riccati import joseph_update, symmetric
 from covana.lincov.discretize import van_loan
@@ -100,34 +102,20 @@ class _Composite:
 
     def apply(self, sg, Phi, U, Gam, alp, Qa, Phif, Qf, n, active):
         """Compose one step (its arrays) after the intervals ``sg`` so far; the noise of the
-        joint sources ``active`` only (the others have none: an aid's white noise).
-
-        The noise composes block by block through [[Phi, Gamma], [0, alpha]] (the
-        augmented transition's zero and diagonal blocks cost nothing)::
-
-            Y    = Phi Qxe
-            Qxx' = Phi Qxx Phi^T + Y Gamma^T + Gamma Y^T + Gamma Qee Gamma^T + Qa_xx
-            Qxe' = (Y + Gamma Qee) alpha + Qa_xe,    Qee' = alpha Qee alpha + Qa_ee
-        """
-        Phi_j = Phi[:, None]
-        if active.size:
-            G = Gam[:, active]
-            a = alp[:, active]
-            Q = self.Qx[sg][:, active]
-            Qxx, Qxe, Qee = Q[..., :n, :n], Q[..., :n, n:], Q[..., n:, n:]
-            Gt = np.swapaxes(G, 2, 3)
-            Y = Phi_j @ Qxe
-            GQ = G @ Qee
-            YGt = Y @ Gt
-            out = np.empty_like(Q)
-            out[..., :n, :n] = Phi_j @ Qxx @ np.swapaxes(Phi_j, 2, 3) + YGt + np.swapaxes(YGt, 2, 3) + GQ @ Gt
-            out[..., :n, n:] = (Y + GQ) * a[:, :, None, :]
-            out[..., n:, n:] = Qee * (a[:, :, :, None] * a[:, :, None, :])
-            out[..., n:, :n] = np.swapaxes(out[..., :n, n:], 2, 3)
+        joint sources ``active`` only (a slice: the others have none, an aid's white noise),
+        through the step's augmented transition [[Phi, Gamma], [0, alpha]]."""
+        k = len(sg)
+        Ja = Gam[:, active].shape[1]
+        if Ja:
+            Pa = np.zeros((k, Ja, n + R_MAX, n + R_MAX))
+            Pa[:, :, :n, :n] = Phi[:, None]
+            Pa[:, :, :n, n:] = Gam[:, active]
+            r = np.arange(R_MAX)
+            Pa[:, :, n + r, n + r] = alp[:, active]
             Qx = self.Qx[sg]
-            Qx[:, active] = out + Qa[:, active]
+            Qx[:, active] = Pa @ Qx[:, active] @ np.swapaxes(Pa, 2, 3) + Qa[:, active]
             self.Qx[sg] = Qx
-        self.Gam[sg] = Phi_j @ self.Gam[sg] + Gam * self.alp[sg][:, :, None, :]
+        self.Gam[sg] = Phi[:, None] @ self.Gam[sg] + Gam * self.alp[sg][:, :, None, :]
         self.alp[sg] = self.alp[sg] * alp
         self.Phi[sg] = Phi @ self.Phi[sg]
         self.U[sg] = Phi @ self.U[sg] + U
@@ -177,8 +165,9 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             est_const[list(t.params)] = True
     meas = _measurement_maps(ms, J, Jt, n)
     # the joint sources with noise of their own (every sensor term, an aid's Gauss-Markov error)
-    active = np.array([j for j in range(J)] + [J + i for i, m in enumerate(ms) if m.tau_s is not None],
-                      dtype=int)
+    act = [j for j in range(J)] + [J + i for i, m in enumerate(ms) if m.tau_s is not None]
+    # a slice (a view, no copies) when they are the leading sources, as without a correlated aid
+    active = slice(0, len(act)) if act == list(range(len(act))) else np.array(act, dtype=int)
     # the same, padded to 3 rows, for the compiled pass
     Mn = len(ms)
     L_all = np.zeros((Mn, Jt, 3, na))
@@ -239,17 +228,22 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
         extra = [np.arange(starts[i] + _MAX_INTERVAL, ev[i], _MAX_INTERVAL) for i in long]
         ev = np.union1d(ev, np.concatenate(extra)).astype(int)
     carry, carry_seg = None, -1
-    for c0 in range(0, Kn, _CHUNK_STEPS):
-        c1 = min(Kn, c0 + _CHUNK_STEPS)
+    def model(c0, c1):
+        """Every step term of steps c0..c1 (built in a worker thread, one chunk ahead)."""
         t0, t1 = grid[c0:c1], grid[c0 + 1:c1 + 1]
         dt = t1 - t0
         F, GB, Gm = _step_averages(path, t0, t1, truth, baro, earth)
-        d = van_loan(F, dt, B=np.broadcast_to(np.eye(n), F.shape))
+        d = van_loan(F, dt, B=np.broadcast_to(np.eye(n), F.shape), threads=1)
         Phi, Psi = d.Phi, d.Gamma
         U = Psi @ GB
         U[:, :, est_const] = 0.0  # the design carries the same input: no error enters
         Gam, alp, Qa = _source_steps(noise, ms, F, Gm, dt, n)
         Phif, Qf = design.structured_step_model(F, Phi, Psi, GB, Gm, dt)
+        return Phi, U, Gam, alp, Qa, Phif, Qf
+
+    def _chunk(c0, c1, Phi, U, Gam, alp, Qa, Phif, Qf):
+        """Compose the chunk's intervals and run its events (the main thread)."""
+        nonlocal carry, carry_seg
         # intervals: step s ends at grid s + 1 and belongs to the interval closed by event ev[q] >= s + 1
         steps = np.arange(c0, c1)
         seg_g = np.searchsorted(ev, steps + 1)
@@ -295,4 +289,17 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
                        ptr, u_meas, u_H, L_all, R_all, Ra_all, dims, slot[gs].astype(np.int64), S_out, P_out, Pd_out)
         if progress is not None:
             progress(c1, Kn)
+
+    chunks = [(c0, min(Kn, c0 + _CHUNK_STEPS)) for c0 in range(0, Kn, _CHUNK_STEPS)]
+    pool = ThreadPoolExecutor(1)
+    try:
+        ahead = pool.submit(model, *chunks[0]) if chunks else None
+        for k, (c0, c1) in enumerate(chunks):
+            Phi, U, Gam, alp, Qa, Phif, Qf = ahead.result()
+            if k + 1 < len(chunks):
+                ahead = pool.submit(model, *chunks[k + 1])
+            _chunk(c0, c1, Phi, U, Gam, alp, Qa, Phif, Qf)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
     return S_out, P_out, Pd_out
+
