@@ -3,7 +3,8 @@
 Every file covana writes goes through :func:`write_atomic`: it is written
 under a temporary name in the destination folder and renamed into place when
 complete, so an interrupted or failed run never leaves a half-written file and
-never destroys an earlier good one.  Tables (pandas DataFrames) become text in
+never destroys an earlier good one.  The file gets the mode a newly created one
+would (0o666 less the umask: 0644 by default), not the temporary file's 0600.  Tables (pandas DataFrames) become text in
 one of :data:`FORMATS` through :func:`format_table`.
 """
 
@@ -47,12 +48,29 @@ def write_atomic(path: str | os.PathLike, write, *, flag: str = "--out") -> Path
     os.close(fd)
     try:
         write(tmp)
+        os.chmod(tmp, 0o666 & ~current_umask())  # mkstemp made it 0600; a new file honours the umask
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.remove(tmp)
         raise
     return path
+
+
+def current_umask() -> int:
+    """The process's umask (0o022 gives files 0o644): from /proc/self/status on Linux, else by
+    setting it and putting it back (os.umask is process-wide: not atomic against a thread that
+    changes the umask at the same instant; covana never does)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def write_text_atomic(path: str | os.PathLike, text: str, *, flag: str = "--out") -> Path:
@@ -135,4 +153,4 @@ def format_table(df, fmt: str, *, float_format: str = "%.6g") -> str:
         return df.to_string(index=False) + "\n"
 
 
-__all__ = ["FORMATS", "format_table", "read_toml", "toml_text", "write_atomic", "write_text_atomic"]
+__all__ = ["FORMATS", "current_umask", "format_table", "read_toml", "toml_text", "write_atomic", "write_text_atomic"]

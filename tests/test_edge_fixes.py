@@ -83,8 +83,8 @@ def test_a_sweep_time_beyond_the_stationary_extension_names_the_key(tmp_path):
 
 def test_a_closed_pipe_is_quiet(capsys, monkeypatch):
     """`covana ... | head`: when the reader has gone, writing raises BrokenPipeError; covana
-    ends quietly with 128 + SIGPIPE, as a tool killed by SIGPIPE would (it printed
-    'covana: error: Broken pipe')."""
+    ends quietly with status 0 (issue 12 item 6; it printed 'covana: error: Broken pipe',
+    then exited 141 as a tool killed by SIGPIPE)."""
     from covana.app import analysis_commands
 
     def closed(args):
@@ -92,4 +92,4 @@ def test_a_closed_pipe_is_quiet(capsys, monkeypatch):
 
     monkeypatch.setattr(analysis_commands, "_emit", lambda *a, **k: closed(None))
     code = main(["response", "flight", "--imu", "fog-910", "--times", "10"])
-    assert code == 141 and capsys.readouterr().err == ""
+    assert code == 0 and capsys.readouterr().err == ""

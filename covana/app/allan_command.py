@@ -36,13 +36,13 @@ def register(sub) -> None:
                                    "from the IMU sample time to --tau-max-s. With --fit LOG.csv --out F.toml: "
                                    "fit ARW/VRW, bias instability and RRW/acceleration random walk to the "
                                    "overlapping Allan deviation of a static log and write a sensor file.")
-    p.add_argument("sensor", nargs="?", metavar="SENSOR", help="catalogue name or sensor TOML file")
+    p.add_argument("sensor", nargs="?", metavar="SENSOR", help="catalogue name or sensor TOML file (format: docs/sensor-format.md)")
     p.add_argument("--rate-hz", type=opt.positive("--rate-hz"), default=100.0,
                    help="IMU rate: the shortest tau is its sample time (default 100 Hz)")
     p.add_argument("--tau-max-s", type=opt.positive("--tau-max-s"), default=1e5,
                    help="longest tau (default 1e5 s)")
     p.add_argument("--fit", metavar="LOG.csv", default=None, help="fit a sensor file to this static log")
-    p.add_argument("--out", metavar="FITTED.toml", default=None, help="the fitted sensor file (with --fit)")
+    p.add_argument("--out", metavar="FITTED.toml", default=None, help="the fitted sensor file (with --fit; format: docs/sensor-format.md)")
     p.add_argument("--terms", default=None, metavar="LIST",
                    help="terms to fit, comma-separated (default arw,bias_instability,rrw; "
                         "vrw and acc_rw are the accel words of arw and rrw; gauss_markov adds one "

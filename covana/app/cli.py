@@ -11,7 +11,8 @@ refused as bad input.
 Exit status
 -----------
 0
-    Success.
+    Success; also when the reader of stdout has gone (``covana ... | head``):
+    the command ends quietly, without an error line.
 1
     A check failed: ``validate`` (the Monte Carlo disagrees with the
     covariance), ``check`` (a requirement is not met), ``linearity`` (the
@@ -46,19 +47,31 @@ from covana.app.options import EXIT_CODES_TEXT, default_times, parse_times
 from covana.errors import CovanaError
 
 
+#: Help of the SCENARIO and --imu arguments.
+SCENARIO_HELP = "built-in scenario (stationary, flight, ballistic: covana trajectory --list) or trajectory TOML/CSV file"
+IMU_HELP = (f"catalogue sensor (dtg-t100, fog-910, nav-rlg, tactical-mems, ...) or sensor TOML file "
+            f"(format: {opt.SENSOR_FORMAT_DOC}); required")
+
+
+def _scenario_imu(p):
+    p.add_argument("scenario", metavar="SCENARIO", help=SCENARIO_HELP)
+    p.add_argument("--imu", required=True, metavar="SENSOR", help=IMU_HELP)
+
+
 def _analysis_args(p, *, times: bool = True, aiding: bool = True):
-    p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or TOML file")
-    p.add_argument("--imu", required=True, help="catalogue name (dtg-t100, fog-910, ...) or sensor TOML file")
+    _scenario_imu(p)
     if times:
         p.add_argument("--times", type=opt.times, required=True, metavar="T1,T2,...",
-                       help="output times (s); a stationary scenario is extended to the last, at most 366 days")
+                       help="output times in s, comma-separated (required; a stationary scenario is extended to "
+                            "the last, at most 366 days)")
     p.add_argument("--dt-s", type=opt.positive("--dt-s"), default=None,
                    help="model step (default 0.1 s moving, at most 1 s; 10 s at rest)")
     _baro_args(p)
     if aiding:
         p.add_argument("--aiding", metavar="FILE.toml", default=None,
                        help="aiding file (GNSS, ZUPT, fixes, the Kalman filter): analyse the filter's "
-                            "estimation error, true beside design (docs/aiding.md)")
+                            f"estimation error, true beside design (format: {opt.AIDING_FORMAT_DOC}; "
+                            "default: none, free inertial)")
     opt.add_limit_args(p)
 
 
@@ -72,8 +85,8 @@ def _baro_args(p):
 
 def _seed(p, *, required: bool):
     p.add_argument("--seed", type=opt.integer("--seed", 0, "a seed"), required=required,
-                   default=None if required else 0, help="random seed, an integer >= 0" + ("" if required else
-                                                                                       " (default 0)"))
+                   default=None if required else 0,
+                   help="random seed, an integer >= 0" + (" (required)" if required else " (default 0)"))
 
 
 def build_parser() -> opt.OneLineParser:
@@ -83,19 +96,20 @@ def build_parser() -> opt.OneLineParser:
     sub.required = True
 
     p = sub.add_parser("trajectory", help="write a reference trajectory and its ideal IMU to CSV")
-    p.add_argument("scenario", nargs="?", metavar="NAME_OR_TOML", help="built-in scenario name or TOML file")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO", help=SCENARIO_HELP + " (required without --list)")
     p.add_argument("--list", action="store_true", help="list the built-in scenarios")
-    p.add_argument("--rate-hz", type=opt.positive("--rate-hz"), default=100.0, help="sample rate (default 100 Hz)")
+    p.add_argument("--rate-hz", type=opt.positive("--rate-hz"), default=100.0, help="sample rate in Hz (default 100 Hz)")
     p.add_argument("--duration-s", type=opt.positive("--duration-s"), default=None,
-                   help="truncate or extend the scenario to this length")
-    p.add_argument("--out", metavar="FILE.csv", help="the CSV file to write")
+                   help="truncate or extend the scenario to this length in s (default: the scenario's own)")
+    p.add_argument("--out", metavar="FILE.csv",
+                   help="the CSV file to write (required without --list; columns in s, deg, m, m/s, m/s^2, rad/s)")
     opt.add_limit_args(p)
     p.set_defaults(func=cmd_trajectory)
 
     p = sub.add_parser("modes", help="eigen-periods of the stationary error model against theory")
     p.add_argument("--lat-deg", type=opt.finite("--lat-deg"), default=36.0,
-                   help="latitude (default 36 deg; strictly between -90 and 90)")
-    p.add_argument("--h-m", type=opt.finite("--h-m"), default=0.0, help="height (default 0 m; -12 to 100 km)")
+                   help="latitude in deg (default 36 deg; strictly between -90 and 90)")
+    p.add_argument("--h-m", type=opt.finite("--h-m"), default=0.0, help="height in m (default 0 m; -12 to 100 km)")
     _baro_args(p)
     p.add_argument("--format", choices=("table", "json"), default="table")
     p.set_defaults(func=cmd_modes)
@@ -107,7 +121,12 @@ def build_parser() -> opt.OneLineParser:
 
     p = sub.add_parser("budget", help="per-source 1-sigma error budget")
     _analysis_args(p)
-    p.add_argument("--by", choices=("group", "axis"), default="group")
+    p.add_argument("--by", choices=("group", "axis"), default="group",
+                   help="rows: group (one row per error term, its three axes together) or axis (one row per "
+                        "term and axis); default group")
+    p.add_argument("--rank-by", default="horiz_m", metavar="QUANTITY",
+                   help="the table's sources in order of their share of this quantity's variance, with a "
+                        "percent column (a budget quantity such as pos_d_m or heading_arcsec); default horiz_m")
     p.add_argument("--format", choices=("table", "csv", "json", "md"), default="table")
     p.set_defaults(func=cmd_budget)
 
@@ -118,50 +137,55 @@ def build_parser() -> opt.OneLineParser:
                                    "is above (then check with covana validate), 2 on bad input.")
     _analysis_args(p, aiding=False)
     p.add_argument("--threshold", type=opt.positive("--threshold"), default=0.3,
-                   help="|mean| / sigma flagged (default 0.3: the RMS 4.4 %% above sigma)")
+                   help="|mean| / sigma flagged, dimensionless (default 0.3: the RMS 4.4 %% above sigma)")
     p.add_argument("--format", choices=("table", "csv", "json"), default="table")
     p.set_defaults(func=cmd_linearity)
 
     p = sub.add_parser("propagate", help="1-sigma history of every quantity to CSV")
     _analysis_args(p, times=False)
-    p.add_argument("--out", required=True, metavar="FILE.csv")
-    p.add_argument("--every-s", type=opt.positive("--every-s"), default=1.0, help="output interval (default 1 s)")
+    p.add_argument("--out", required=True, metavar="FILE.csv",
+                   help="the CSV file to write (required): time_s and the 1-sigma of every quantity in its unit")
+    p.add_argument("--every-s", type=opt.positive("--every-s"), default=1.0,
+                   help="output interval in s (default 1 s)")
     p.set_defaults(func=cmd_propagate)
 
     p = sub.add_parser("validate", help="Monte Carlo of the nonlinear navigator against the covariance")
-    p.add_argument("scenario", metavar="SCENARIO")
-    p.add_argument("--imu", required=True)
+    _scenario_imu(p)
     p.add_argument("--runs", type=opt.integer("--runs", 2, "a number of runs"), required=True,
-                   help="number of realisations (at least 2)")
+                   help="number of realisations (required, at least 2)")
     _seed(p, required=False)
-    p.add_argument("--times", type=opt.times, default=None, help="output times (default: quarter, half, end)")
-    p.add_argument("--rate-hz", type=opt.positive("--rate-hz"), default=100.0, help="IMU rate (default 100 Hz)")
+    p.add_argument("--times", type=opt.times, default=None, metavar="T1,T2,...",
+                   help="output times in s, comma-separated multiples of 1/--rate-hz (default: the scenario's "
+                        "quarter, half and end, whole seconds)")
+    p.add_argument("--rate-hz", type=opt.positive("--rate-hz"), default=100.0, help="IMU sample rate in Hz (default 100 Hz)")
     p.add_argument("--confidence", type=opt.probability("--confidence"), default=0.999,
-                   help="of each verdict (default 0.999)")
+                   help="confidence of each verdict's interval, a probability in (0, 1) (default 0.999)")
     p.add_argument("--workers", type=opt.integer("--workers", 1, "a number of processes"), default=None,
-                   help="local processes (default: all CPUs)")
+                   help="number of local processes (default: all CPUs)")
     p.add_argument("--scheduler", type=opt.scheduler_address, default=None, metavar="ADDRESS",
-                   help="Dask distributed scheduler address, tcp://host:port")
+                   help="Dask distributed scheduler address, tcp://host:port (default: none, local processes)")
     p.add_argument("--scheduler-timeout-s", type=opt.positive("--scheduler-timeout-s"), default=None,
-                   help="how long to wait for the scheduler (default: dask's connect timeout, 30 s)")
+                   help="how long to wait for the scheduler, in s (default: dask's connect timeout, 30 s)")
     p.add_argument("--aiding", metavar="FILE.toml", default=None,
                    help="aiding file: the nonlinear navigator with an error-state EKF in the loop (feedback), "
-                        "against the filter's true covariance (and the design one); docs/aiding.md")
+                        f"against the filter's true covariance (and the design one); format: {opt.AIDING_FORMAT_DOC} "
+                        "(default: none, free inertial)")
     p.add_argument("--checkpoint", default=None, metavar="DIR",
-                   help="keep finished chunks in DIR and resume an interrupted campaign from them")
+                   help="keep finished chunks in DIR and resume an interrupted campaign from them (default: none)")
     p.add_argument("--format", choices=("table", "json"), default="table")
     _baro_args(p)
     opt.add_limit_args(p)
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("simulate", help="one realisation: true and computed trajectories to CSV")
-    p.add_argument("scenario", metavar="SCENARIO")
-    p.add_argument("--imu", required=True)
+    _scenario_imu(p)
     _seed(p, required=True)
-    p.add_argument("--out", required=True, metavar="FILE.csv")
-    p.add_argument("--rate-hz", type=opt.positive("--rate-hz"), default=100.0)
+    p.add_argument("--out", required=True, metavar="FILE.csv",
+                   help="the CSV file to write (required): true and computed trajectories and their errors")
+    p.add_argument("--rate-hz", type=opt.positive("--rate-hz"), default=100.0,
+                   help="IMU sample rate in Hz (default 100 Hz)")
     p.add_argument("--every-s", type=opt.positive("--every-s"), default=1.0,
-                   help="output interval (default 1 s; a multiple of 1/--rate-hz)")
+                   help="output interval in s (default 1 s; a multiple of 1/--rate-hz)")
     _baro_args(p)
     opt.add_limit_args(p)
     p.set_defaults(func=cmd_simulate)
@@ -209,20 +233,40 @@ def _warning_note(caught) -> None:
 #: commands that read a study file keep its keys (``times_s``, ``dt_s`` are keys there).
 OPTION_OF = {"rate_hz": "--rate-hz", "dt_s": "--dt-s", "times_s": "--times", "every_s": "--every-s",
              "duration_s": "--duration-s", "seed": "--seed", "workers": "--workers",
-             "checkpoint": "--checkpoint", "scheduler": "--scheduler", "baro_tau_s": "--baro-tau-s"}
-STUDY_OPTION_OF = {"solver": "--solver"}
+             "checkpoint": "--checkpoint", "scheduler": "--scheduler", "baro_tau_s": "--baro-tau-s",
+             "n_runs": "--runs", "path_or_name": "SCENARIO", "sensor": "--imu"}
+#: The study commands' arguments (a study file's own keys keep their names).
+STUDY_OPTION_OF = {"solver": "--solver", "study": "STUDY.toml"}
+#: Commands whose arguments differ from :data:`OPTION_OF`.
+COMMAND_OPTION_OF = {"allan": {"sensor": "SENSOR", "rate_hz": "--rate-hz", "tau_max_s": "--tau-max-s"}}
 STUDY_COMMANDS = ("trade", "check", "allocate", "report")
 
 
 def _option_message(exc: BaseException, command: str | None) -> str:
     """The error's one line, its leading library keyword replaced by the option."""
-    text = " ".join(str(exc).split())
+    text = _one_prefix(" ".join(str(exc).split()))
     head, sep, rest = text.partition(":")
     key = head.split(" (")[0]
-    names = STUDY_OPTION_OF if command in STUDY_COMMANDS else OPTION_OF
+    names = COMMAND_OPTION_OF.get(command) or (STUDY_OPTION_OF if command in STUDY_COMMANDS else OPTION_OF)
     if sep and key in names:
-        return names[key] + head[len(key):] + sep + rest
+        return _one_prefix(names[key] + head[len(key):] + sep + rest)
     return text
+
+
+def _one_prefix(text: str) -> str:
+    """``--times: --times: ...`` (a message wrapped by a caller that named it too) as ``--times: ...``."""
+    m = re.match(r"([^\s:]+): (?:\1: )+", text)
+    return text if m is None else f"{m.group(1)}: {text[m.end():]}"
+
+
+def _quiet_stdout() -> None:
+    """stdout to /dev/null after a closed pipe: no second error when Python flushes it at exit."""
+    import os
+
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # stdout is no file (a test's capture)
+        pass
 
 
 def main(argv=None) -> int:
@@ -236,6 +280,7 @@ def main(argv=None) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", RuntimeWarning)
             code = args.func(args)
+            sys.stdout.flush()  # a closed pipe shows here, not in Python's flush at exit
         _warning_note(caught)
         return code
     except CovanaError as exc:
@@ -243,14 +288,9 @@ def main(argv=None) -> int:
             traceback.print_exc()
         print(f"covana: error: {_option_message(exc, command)}", file=sys.stderr)
         return opt.EXIT_BAD_INPUT
-    except BrokenPipeError:  # the reader went away (covana ... | head): quiet, as a SIGPIPE'd tool
-        import os
-
-        try:  # no second error when Python flushes stdout at exit
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        except (OSError, ValueError, AttributeError):  # stdout is no file (a test's capture)
-            pass
-        return 128 + 13
+    except BrokenPipeError:  # the reader went away (covana ... | head): quiet, and a success
+        _quiet_stdout()
+        return opt.EXIT_OK
     except OSError as exc:
         if debug:
             traceback.print_exc()

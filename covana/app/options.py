@@ -24,10 +24,19 @@ EXIT_INTERRUPTED = 130
 
 #: The ``--help`` epilog and the module docstrings' table of exit statuses.
 EXIT_CODES_TEXT = (
-    "exit status: 0 success; 1 a check failed (validate, check, linearity, allocate, modes); "
+    "exit status: 0 success (also when the reader of the output has gone: covana ... | head); "
+    "1 a check failed (validate, check, linearity, allocate, modes); "
     "2 bad input, or a run refused before it starts (memory, time); "
     "3 an internal error (a bug in covana: --debug shows the traceback); 130 interrupted (Ctrl-C)"
 )
+
+#: The pages that document the input files; ``--help`` names them.
+STUDY_FORMAT_DOC = "docs/study-format.md"
+SENSOR_FORMAT_DOC = "docs/sensor-format.md"
+AIDING_FORMAT_DOC = "docs/aiding.md"
+
+#: What each ``--format`` choice writes (the help of every ``--format`` option).
+FORMAT_MEANING = {"table": "aligned text for people", "csv": "CSV", "json": "JSON", "md": "a Markdown table"}
 
 #: Baro-inertial loop time constants the model and the Monte Carlo represent (s).
 BARO_TAU_RANGE_S = (1.0, 1e6)
@@ -47,6 +56,27 @@ class OneLineParser(argparse.ArgumentParser):
         self.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                           help="print the traceback of an error (for a bug report)")
 
+    def add_argument(self, *args, **kwargs):
+        """argparse's ``add_argument``; a ``--format`` without a help gets the common one
+        (its choices, what each writes, its default)."""
+        if "--format" in args and kwargs.get("help") is None and kwargs.get("choices"):
+            kwargs["help"] = format_help(kwargs["choices"], kwargs.get("default"))
+        return super().add_argument(*args, **kwargs)
+
+    def parse_args(self, args=None, namespace=None):
+        """argparse's ``parse_args``; an unknown argument is reported by the sub-command's parser
+        (its ``--help`` is the one to read), not by the top-level one."""
+        ns, extras = self.parse_known_args(args, namespace)
+        if extras:
+            (self._sub_parser(ns) or self).error(f"unrecognized arguments: {' '.join(extras)}")
+        return ns
+
+    def _sub_parser(self, ns):
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                return action.choices.get(getattr(ns, action.dest, None))
+        return None
+
     def error(self, message):  # noqa: D401 - argparse's hook
         # "argument --rate-hz: --rate-hz: expected ..." -> "--rate-hz: expected ..."
         m = re.match(r"argument ([^:]+): (.*)$", message, re.S)
@@ -59,6 +89,12 @@ class OneLineParser(argparse.ArgumentParser):
         hint = f"covana {prog[1]} --help" if len(prog) > 1 else "covana --help"
         sys.stderr.write(f"covana: error: {message} (see {hint})\n")
         sys.exit(EXIT_BAD_INPUT)
+
+
+def format_help(choices, default) -> str:
+    """The help of a ``--format`` option: each choice with what it writes, and the default."""
+    what = "; ".join(f"{c}: {FORMAT_MEANING.get(c, c)}" for c in choices)
+    return f"output format ({what}; default {default})"
 
 
 def _number(name: str, text: str) -> float:
@@ -186,12 +222,12 @@ def default_times(duration_s: float):
 def add_limit_args(p) -> None:
     """``--max-memory-gb`` and ``--force`` of a command whose run is estimated first."""
     p.add_argument("--max-memory-gb", type=positive("--max-memory-gb"), default=None, metavar="GB",
-                   help="memory a run may use (default: half of the available memory)")
+                   help="memory a run may use, in GB (default: half of the available memory)")
     p.add_argument("--force", action="store_true",
                    help="run even when the estimated work exceeds a day (memory is always checked)")
 
 
-__all__ = ["BARO_TAU_RANGE_S", "EXIT_BAD_INPUT", "EXIT_CHECK_FAILED", "EXIT_CODES_TEXT", "EXIT_INTERNAL_ERROR",
-           "EXIT_INTERRUPTED", "EXIT_OK", "OneLineParser", "add_limit_args", "default_times",
-           "finite", "in_range", "integer", "parse_times", "positive", "probability", "scheduler_address",
-           "times"]
+__all__ = ["AIDING_FORMAT_DOC", "BARO_TAU_RANGE_S", "EXIT_BAD_INPUT", "EXIT_CHECK_FAILED", "EXIT_CODES_TEXT",
+           "EXIT_INTERNAL_ERROR", "EXIT_INTERRUPTED", "EXIT_OK", "FORMAT_MEANING", "OneLineParser",
+           "SENSOR_FORMAT_DOC", "STUDY_FORMAT_DOC", "add_limit_args", "default_times", "finite", "format_help",
+           "in_range", "integer", "parse_times", "positive", "probability", "scheduler_address", "times"]
