@@ -105,6 +105,8 @@ class _Composite:
         joint sources ``active`` only (a slice: the others have none, an aid's white noise),
         through the step's augmented transition [[Phi, Gamma], [0, alpha]]."""
         k = len(sg)
+        if sg[-1] - sg[0] + 1 == k:  # consecutive intervals (the usual case): views, not copies
+            sg = slice(int(sg[0]), int(sg[-1]) + 1)
         Ja = Gam[:, active].shape[1]
         if Ja:
             Pa = np.zeros((k, Ja, n + R_MAX, n + R_MAX))
@@ -112,9 +114,13 @@ class _Composite:
             Pa[:, :, :n, n:] = Gam[:, active]
             r = np.arange(R_MAX)
             Pa[:, :, n + r, n + r] = alp[:, active]
-            Qx = self.Qx[sg]
-            Qx[:, active] = Pa @ Qx[:, active] @ np.swapaxes(Pa, 2, 3) + Qa[:, active]
-            self.Qx[sg] = Qx
+            if isinstance(sg, slice) and isinstance(active, slice):
+                Qx = self.Qx[sg, active]
+                Qx[...] = Pa @ Qx @ np.swapaxes(Pa, 2, 3) + Qa[:, active]
+            else:
+                Qx = self.Qx[sg]
+                Qx[:, active] = Pa @ Qx[:, active] @ np.swapaxes(Pa, 2, 3) + Qa[:, active]
+                self.Qx[sg] = Qx
         self.Gam[sg] = Phi[:, None] @ self.Gam[sg] + Gam * self.alp[sg][:, :, None, :]
         self.alp[sg] = self.alp[sg] * alp
         self.Phi[sg] = Phi @ self.Phi[sg]
