@@ -34,6 +34,85 @@ def _length_scale(values) -> tuple[float, str]:
     return (1000.0, "km") if big >= 1e4 else (1.0, "m")
 
 
+def robust_ylim(series, *, percentile: float = 99.0, spike_span: float = 1.0, pad: float = 0.08,
+                pooled: bool = True, symmetric: bool = False):
+    """Y-limits from the bulk of ``series``, so that brief spikes do not set the scale.
+
+    The bulk is the ``percentile`` and ``100 - percentile`` of every finite value
+    of every series pooled (``pooled``; else the widest of each series' own
+    percentiles, so that many flat curves do not hide a smaller term's plateau),
+    widened to include 0 (``symmetric``: +-the percentile of the magnitudes, the
+    padding a fraction of that half-range).  A side of the range keeps the
+    data's extreme unless it lies more than ``spike_span`` bulk spans beyond the
+    bulk: then that side is the bulk's (``pad`` of its span beyond) and the values
+    beyond it are clipped (:func:`mark_clipped` marks them).  A curve that grows
+    steadily to its end keeps its whole range.
+
+    Returns
+    -------
+    (low, high, clipped) : (float, float, bool)
+    """
+    parts = [np.asarray(y, dtype=float).ravel() for y in series]
+    v = np.concatenate(parts) if parts else np.zeros(0)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return -1.0, 1.0, False
+    if symmetric:
+        parts = [np.abs(p) for p in parts]
+        v = np.abs(v)
+    if pooled:
+        b_lo, b_hi = float(np.percentile(v, 100.0 - percentile)), float(np.percentile(v, percentile))
+    else:
+        own = [p[np.isfinite(p)] for p in parts]
+        b_lo = min(float(np.percentile(p, 100.0 - percentile)) for p in own if p.size)
+        b_hi = max(float(np.percentile(p, percentile)) for p in own if p.size)
+    b_lo, b_hi = min(b_lo, 0.0), max(b_hi, 0.0)
+    if symmetric:
+        b_lo, b_hi = -b_hi, b_hi
+        v = np.concatenate([v, -v])
+    span = b_hi - b_lo if not symmetric else b_hi
+    if span <= 0.0:
+        span = max(float(np.max(np.abs(v))), 1e-12)
+    lo_full, hi_full = min(float(v.min()), 0.0), max(float(v.max()), 0.0)
+    clip_hi = hi_full > b_hi + spike_span * span
+    clip_lo = lo_full < b_lo - spike_span * span
+    hi = b_hi + pad * span if clip_hi else hi_full
+    lo = b_lo - pad * span if clip_lo else lo_full
+    full = hi - lo
+    hi = hi if clip_hi else hi + pad * full
+    lo = lo if clip_lo else lo - pad * full
+    return lo, hi, bool(clip_hi or clip_lo)
+
+
+def mark_clipped(ax, t, series: dict, low: float, high: float, unit: str, *, loc: str = "lower right") -> int:
+    """Mark the values of ``series`` (label -> (y, color)) beyond [low, high]: a triangle
+    at the axis edge where each clipped stretch peaks, and one note naming each clipped
+    series' peak and its time.  Returns the number of clipped series."""
+    t = np.asarray(t, dtype=float)
+    notes = []
+    for lab, (y, color) in series.items():
+        y = np.asarray(y, dtype=float)
+        out = np.isfinite(y) & ((y > high) | (y < low))
+        if not np.any(out):
+            continue
+        k = np.flatnonzero(out)
+        starts = np.flatnonzero(np.diff(np.concatenate([[-2], k])) > 1)  # stretches of clipped samples
+        for a, b in zip(starts, np.append(starts[1:], len(k))):
+            run = k[a:b]
+            j = run[np.argmax(np.abs(y[run]))]
+            up = y[j] > high
+            ax.plot([t[j]], [high if up else low], "^" if up else "v", color=color, ms=6, clip_on=False,
+                    zorder=5, markeredgecolor="black", markeredgewidth=0.5)
+        j = k[np.argmax(np.abs(y[k]))]
+        notes.append(f"{lab}: {y[j]:.3g} {unit} at {t[j]:.4g} s")
+    if notes:
+        x, ha = (0.99, "right") if loc.endswith("right") else (0.01, "left")
+        ax.text(x, 0.02 if loc.startswith("lower") else 0.98, "beyond the axis (peak):\n" + "\n".join(notes),
+                transform=ax.transAxes, ha=ha, va="bottom" if loc.startswith("lower") else "top", fontsize=7,
+                color="0.2", bbox=dict(boxstyle="round,pad=0.3", fc="white", ec="0.7", alpha=0.9), zorder=6)
+    return len(notes)
+
+
 def _time_axis(t_s) -> tuple[np.ndarray, str]:
     t = np.asarray(t_s, dtype=float)
     if t.size and t[-1] > 6 * 3600:
@@ -125,7 +204,9 @@ def fig_navigation_errors(analyses: dict, *, title: str,
 
     Each panel shows the signed deterministic response (solid; Table 1's terms
     at their signed values) and the +-1-sigma envelope of the covariance
-    (shaded; every term as a 1-sigma, random terms included).
+    (shaded; every term as a 1-sigma, random terms included).  A row shares one
+    unit and one y-range across the columns (:func:`robust_ylim`: brief spikes are
+    clipped and marked); the columns are titled by the keys of ``analyses`` as given.
     """
     labels = {"pos_n_m": "north position error", "pos_e_m": "east position error",
               "pos_d_m": "down position error", "vel_n_mps": "north velocity error (m/s)",
@@ -135,78 +216,99 @@ def fig_navigation_errors(analyses: dict, *, title: str,
     names = list(analyses)
     w = 5.2 if len(names) <= 3 else 4.2
     fig = _figure(w * len(names) + 0.8, 2.5 * len(quantities) + 0.8)
-    axs = np.atleast_2d(fig.subplots(len(quantities), len(names), sharex="col", squeeze=False))
-    for j, name in enumerate(names):
-        a = analyses[name]
-        sig = a.sigma()
-        resp = a.response() if signed else None
-        t, tlabel = _time_axis(a.time_s)
-        for i, q in enumerate(quantities):
+    axs = np.atleast_2d(fig.subplots(len(quantities), len(names), sharex="col", sharey="row", squeeze=False))
+    sig = {n: analyses[n].sigma() for n in names}
+    resp = {n: analyses[n].response() for n in names} if signed else {}
+    for i, q in enumerate(quantities):
+        k, unit = (1.0, "")
+        if q.endswith("_m"):  # one unit for the row: every sensor's sigma and response
+            k, unit = _length_scale(np.concatenate([sig[n][q].to_numpy() for n in names]
+                                                   + [resp[n][q].to_numpy() for n in resp]))
+        row, drawn = [], []
+        for j, name in enumerate(names):
+            t, tlabel = _time_axis(analyses[name].time_s)
             ax = axs[i, j]
-            k, unit = (1.0, "")
-            if q.endswith("_m"):
-                k, unit = _length_scale(np.concatenate([sig[q].to_numpy(), resp[q].to_numpy() if signed else []]))
-            s = sig[q].to_numpy() / k
+            s = sig[name][q].to_numpy() / k
             ax.fill_between(t, -s, s, color="tab:blue", alpha=0.2, lw=0, label="±1-sigma (covariance)")
+            curves = {"1-sigma": (s, "tab:blue")}
+            row += [s, -s]
             if signed:
-                ax.plot(t, resp[q].to_numpy() / k, color="tab:red", lw=1.1, label="signed response")
+                y = resp[name][q].to_numpy() / k
+                ax.plot(t, y, color="tab:red", lw=1.1, label="signed response")
+                curves["signed response"] = (y, "tab:red")
+                row.append(y)
             ax.axhline(0.0, color="0.5", lw=0.5)
             ax.grid(alpha=0.3)
-            yl = labels.get(q, q)
-            ax.set_ylabel(f"{yl} ({unit})" if unit else yl)
+            if j == 0:
+                yl = labels.get(q, q)
+                ax.set_ylabel(f"{yl} ({unit})" if unit else yl)
             if i == 0:
-                ax.set_title(SENSOR_LABEL.get(name, name))
+                ax.set_title(str(name))
             if i == len(quantities) - 1:
                 ax.set_xlabel(tlabel)
+            drawn.append((ax, t, curves))
+        lo, hi, clipped = robust_ylim(row)
+        axs[i, 0].set_ylim(lo, hi)
+        if clipped:
+            for ax, t, curves in drawn:
+                mark_clipped(ax, t, curves, lo, hi, unit or labels.get(q, q).split("(")[-1].rstrip(")"))
+    for j in range(len(names)):
         axs[0, j].legend(fontsize=8, loc="upper left")
     fig.suptitle(title)
     return fig
 
 
-def fig_gyro_terms(panels: dict, *, title: str, axis: str = "N", show_f: bool = False, zoom: bool = False):
+def fig_gyro_terms(panels: dict, *, title: str, axis: str = "N", show_f: bool = False, zoom: bool = False,
+                   share_y: bool = False):
     """Gyro error by term, one panel per entry of ``panels``: ``title -> (DataFrame, labels)``.
 
     ``labels`` None plots every term, their total and the random drift's
     +-1-sigma band; otherwise only the listed term labels.  ``show_f`` adds the
     specific-force magnitude (g) on a right-hand axis.  ``zoom`` adds a second
     row with the terms other than the fixed bias, the y-axis limited to the
-    bulk of their curves (short peaks, such as the scale-factor term in a fast
-    roll-in, are clipped there).
+    bulk of their curves.  Every row's y-range comes from the bulk of its curves
+    (:func:`robust_ylim`): short peaks, such as the scale-factor term in a fast
+    roll-in, are clipped, marked at the edge and named with their peak value.
+    ``share_y``: one y-range per row across the panels (sensors side by side).
     """
     rows = 2 if zoom else 1
     fig = _figure(6.2 * len(panels) + 0.6, 4.4 * rows + 0.2)
-    axs = fig.subplots(rows, len(panels), squeeze=False, sharex="col")
+    axs = fig.subplots(rows, len(panels), squeeze=False, sharex="col", sharey="row" if share_y else False)
+    drawn = {r: [] for r in range(rows)}
     for col, (ptitle, (df, only)) in enumerate(panels.items()):
         t = df.time_s.to_numpy()
         terms = [lab for _, lab in GYRO_TERMS] if only is None else list(only)
         for r in range(rows):
             ax = axs[r, col]
             shown = terms if r == 0 else [lab for lab in terms if lab != "fixed bias"]
+            curves, values = {}, []
             if only is None and np.any(np.isfinite(df[DRIFT_LABEL])):
                 s = df[DRIFT_LABEL].to_numpy()
                 ax.fill_between(t, -s, s, color=_TERM_COLORS[DRIFT_LABEL], alpha=0.3, lw=0,
                                 label="random drift ±1-sigma")
+                values += [s, -s]
             for lab in shown:
                 y = df[lab].to_numpy()
                 zero = not np.any(y != 0.0)
                 ax.plot(t, y, color=_TERM_COLORS.get(lab), lw=1.3, label=lab + (" (zero)" if zero else ""))
+                curves[lab] = (y, _TERM_COLORS.get(lab))
+                values.append(y)
             if only is None and r == 0:
-                ax.plot(t, df[TOTAL_LABEL], color="black", lw=1.0, ls="--", label=TOTAL_LABEL)
+                y = df[TOTAL_LABEL].to_numpy()
+                ax.plot(t, y, color="black", lw=1.0, ls="--", label=TOTAL_LABEL)
+                curves[TOTAL_LABEL] = (y, "black")
+                values.append(y)
             ax.axhline(0.0, color="0.5", lw=0.5)
             ax.grid(alpha=0.3)
-            ax.set_ylabel(f"{axis}-axis gyro error (deg/h)")
+            if col == 0 or not share_y:
+                ax.set_ylabel(f"{axis}-axis gyro error (deg/h)")
             if r == rows - 1:
                 ax.set_xlabel("time (s)")
             if r == 0:
                 ax.set_title(ptitle)
             else:
-                bulk = [float(np.nanpercentile(np.abs(df[lab].to_numpy()), 97)) for lab in shown]
-                if only is None:
-                    bulk.append(float(np.nanmax(df[DRIFT_LABEL].to_numpy(), initial=0.0)))
-                lim = max(1.3 * max(bulk, default=0.0), 1e-3)
-                ax.set_ylim(-lim, lim)
-                ax.set_title("the terms other than the fixed bias (y-axis limited; short peaks clipped)",
-                             fontsize=10)
+                ax.set_title("the terms other than the fixed bias (y-axis from their bulk)", fontsize=10)
+            drawn[r].append((ax, t, curves, values))
             handles, labels = ax.get_legend_handles_labels()
             if show_f:
                 ax2 = ax.twinx()
@@ -214,7 +316,18 @@ def fig_gyro_terms(panels: dict, *, title: str, axis: str = "N", show_f: bool = 
                 ax2.set_ylabel("specific force magnitude (g)")
                 h2, l2 = ax2.get_legend_handles_labels()
                 handles, labels = handles + h2, labels + l2
-            ax.legend(handles, labels, fontsize=8, loc="best")
+            ax.legend(handles, labels, fontsize=8, loc="upper right")
+    for r in range(rows):
+        groups = [drawn[r]] if share_y else [[d] for d in drawn[r]]
+        for group in groups:
+            # the zoom row: the widest bulk of each smaller term (a plateau of one term is not a spike)
+            vals = [v for _, _, _, vs in group for v in vs]
+            lo, hi, clipped = (robust_ylim(vals) if r == 0 else
+                               robust_ylim(vals, percentile=97.0, pooled=False, symmetric=True, pad=0.3))
+            for ax, t, curves, _ in group:
+                ax.set_ylim(lo, hi)
+                if clipped:
+                    mark_clipped(ax, t, curves, lo, hi, "deg/h", loc="lower left" if r == 0 else "lower right")
     fig.suptitle(title)
     return fig
 
@@ -224,12 +337,13 @@ def fig_flight_gyro(case: FlightCase):
     panels = {f"({chr(ord('c') + i)}) {SENSOR_LABEL.get(n, n)}": (df, None)
               for i, (n, df) in enumerate(case.gyro_terms.items())}
     return fig_gyro_terms(panels, title=f"Fig. 8c-d ({PAPER}): north-axis gyro error by term of eq. 23, "
-                                        "flight, Table 1 values as signed", zoom=True)
+                                        "flight, Table 1 values as signed", zoom=True, share_y=True)
 
 
 def fig_flight_navigation(case: FlightCase):
     """Fig. 8a-b: NED position errors of the flight, DTG and FOG."""
-    return fig_navigation_errors(case.analyses, title=f"Fig. 8a-b ({PAPER}): NED navigation errors, flight "
+    return fig_navigation_errors({SENSOR_LABEL.get(n, n): a for n, a in case.analyses.items()},
+                                 title=f"Fig. 8a-b ({PAPER}): NED navigation errors, flight "
                                                      "(baro-damped vertical channel)")
 
 
@@ -281,7 +395,7 @@ def fig_ballistic_gyro(case: BallisticCase):
 
 def fig_ballistic_navigation(case: BallisticCase):
     """NED position errors of the ballistic boost (DTG)."""
-    return fig_navigation_errors({"dtg-t100": case.analysis},
+    return fig_navigation_errors({SENSOR_LABEL["dtg-t100"]: case.analysis},
                                  title="Ballistic missile: NED navigation errors to burn-out, DTG T-100")
 
 
@@ -330,6 +444,6 @@ def fig_monte_carlo(check: MonteCarloCheck):
     a2.set_title("(b) NEES per block")
     a2.grid(alpha=0.3)
     a2.legend(fontsize=7, ncol=2)
-    fig.suptitle(f"Monte Carlo check of the flight, {check.sensor_name}: {check.runs} runs at {check.rate_hz:g} Hz "
+    fig.suptitle(f"Monte Carlo check of the flight, {SENSOR_LABEL.get(check.sensor_name, check.sensor_name)}: {check.runs} runs at {check.rate_hz:g} Hz "
                  "(nonlinear navigator) against the linear covariance")
     return fig

@@ -1,17 +1,19 @@
 """The report of a user's study (``covana report STUDY.toml``).
 
-Per sensor with datasheet stochastic terms the Allan deviation of its noise
+The answers first (:mod:`covana.report.study_answers`): every requirement with its
+verdict and margin, the ranking, the sweep curves, the allocation if the study has
+one.  Per sensor with datasheet stochastic terms the Allan deviation of its noise
 model and a table of the terms (:mod:`covana.report.allan_figure`); per
 scenario a navigation-error figure (one column per sensor) and a budget table
-per sensor at the scenario's last study time, and a summary of the 1-sigma
-errors at every study time; written like the paper's report
+per sensor at the scenario's last study time, and a summary of the study's
+``quantities`` at every study time (fixed 1-sigma columns for a plain duck-typed
+study object); written like the paper's report
 (:mod:`covana.report.document`).
 """
 
 from __future__ import annotations
 
 import os
-import re
 import sys
 import time
 from pathlib import Path
@@ -24,6 +26,7 @@ from covana.report.cases import slice_analysis
 from covana.report.document import ReportDocument, Steps, check_destination
 from covana.report.aided_figures import fig_aided_history, history_times, outage_table
 from covana.report.figures import fig_navigation_errors
+from covana.report.study_answers import _slug, answer_steps, answers, is_full_study, summary_table
 from covana.report.tables import budget_summary
 
 # ---------------------------------------------------------------------------
@@ -105,7 +108,8 @@ def study_document(study_file, *, progress: bool = True) -> ReportDocument:
     scenarios, sensors, times = _study_items(study)
     tau = getattr(study, "baro_tau_s", 100.0)
     dt_s = getattr(study, "dt_s", None)
-    steps = Steps(len(scenarios) * len(sensors), progress)
+    full = is_full_study(study)
+    steps = Steps(len(scenarios) * len(sensors) + (answer_steps(study) if full else 0), progress)
     doc = ReportDocument(f"Study {name}: covariance analysis with covana")
     desc = getattr(study, "description", "")
     doc.para(f"Study file `{Path(study_file).name}`" + (f": {desc}" if desc else "") + f". {len(scenarios)} "
@@ -116,6 +120,7 @@ def study_document(study_file, *, progress: bool = True) -> ReportDocument:
              "1-sigma); the vertical channel is " + ("free." if tau is None else
                                                      f"damped by a third-order baro loop (τ = {tau:g} s)."))
     _noise_models(doc, sensors)
+    result = answers(doc, study, steps) if full else None
     summary = []
     for k, (label, path) in enumerate(scenarios):
         t_out = times[label]
@@ -173,7 +178,12 @@ def study_document(study_file, *, progress: bool = True) -> ReportDocument:
                                 "vel_e_mps": r.vel_e_mps, "heading_arcsec": r.heading_arcsec})
     steps.done()
     doc.heading("Summary")
-    doc.table("table-summary", "1-sigma at the study's times", pd.DataFrame(summary))
+    if result is not None:
+        doc.table("table-summary", "The study's quantities at its times", summary_table(result),
+                  note="1-sigma, or the statistic itself for cep50_m, cep95_m and 2drms_m (as `covana trade`); "
+                       "units in the names.")
+    else:
+        doc.table("table-summary", "1-sigma at the study's times", pd.DataFrame(summary))
     doc.runtime_s = time.perf_counter() - t_start
     return doc
 
@@ -199,10 +209,6 @@ def _noise_models(doc: ReportDocument, sensors) -> None:
         doc.table(f"table-noise-{slug}", f"Stochastic terms of {s_label}", noise_terms_table(model), text=True,
                   note="Values in the datasheet units of the sensor file (a 3-vector is x, y, z); each term is "
                        "its own row of the budget tables.")
-
-
-def _slug(s: str) -> str:
-    return re.sub(r"[^a-z0-9]+", "-", str(s).lower()).strip("-") or "x"
 
 
 def study_report(study_file, out_dir=None, *, progress: bool = True) -> Path:

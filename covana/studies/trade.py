@@ -422,26 +422,37 @@ def plot_sweep(df, ax=None, *, limits=None):
     return fig
 
 
-def plot_trade(result):
-    """The trade figure: per scenario the rank_by error of each sensor against time
-    (log scale), then one log-log panel per sweep.  Returns a matplotlib Figure."""
+def plot_trade(result, *, sweeps: bool = True):
+    """The trade figure: per scenario the rank_by error of each sensor at the study's
+    times (log scale; markers only, one per sample time, a sensor's markers side by side
+    around each time: a few sample times are not a history), then one log-log panel per
+    sweep (``sweeps``).  Returns a matplotlib Figure."""
     study = result.study
-    n = len(study.scenarios) + len(result.sweeps)
+    shown = result.sweeps if sweeps else []
+    n = len(study.scenarios) + len(shown)
     fig, axes = _new_figure(n)
     q = study.rank_by
+    markers = ("o", "s", "^", "D", "v", "P", "X", "*")
     for ax, scen in zip(axes, study.scenarios):
         df = result.errors[(result.errors.scenario == scen) & (result.errors.quantity == q)]
-        for sens in result.ranking[result.ranking.scenario == scen].sensor:
+        order = list(result.ranking[result.ranking.scenario == scen].sensor)
+        times = np.sort(df.time_s.unique())
+        gap = float(np.min(np.diff(times))) if len(times) > 1 else max(float(times[0]) if len(times) else 1.0, 1.0)
+        width = 0.5 * gap / max(len(order), 1)
+        for k, sens in enumerate(order):
             d = df[df.sensor == sens].sort_values("time_s")
             ok = d.value > 0
-            ax.semilogy(d.time_s[ok], d.value[ok], "o-", ms=4, label=sens)
+            off = (k - (len(order) - 1) / 2) * width
+            ax.semilogy(d.time_s[ok] + off, d.value[ok], markers[k % len(markers)], ls="none", ms=6,
+                        label=f"{k + 1}. {sens}")
         unit = df.unit.iloc[0] if len(df) else ""
-        ax.set_xlabel("time (s)")
+        ax.set_xticks(times, [f"{t:g}" for t in times])
+        ax.set_xlabel("study time (s)")
         ax.set_ylabel(f"{q} ({unit})")
-        ax.set_title(f"{scen}: {q}", fontsize=10)
+        ax.set_title(f"{scen}: {q} (rank order)", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
-    for ax, sw in zip(axes[len(study.scenarios):], result.sweeps):
+    for ax, sw in zip(axes[len(study.scenarios):], shown):
         plot_sweep(sw, ax)
     fig.suptitle(f"trade study {study.name}", fontsize=11)
     return fig
