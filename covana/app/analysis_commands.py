@@ -69,7 +69,7 @@ def cmd_trajectory(args) -> int:
     if args.duration_s is not None:
         path = path.with_duration(args.duration_s)
     df = trajectory_table(path, args.rate_hz)
-    out = write_atomic(args.out, lambda tmp: df.to_csv(tmp, index=False, float_format="%.10g"))
+    out = write_atomic(args.out, lambda tmp: df.to_csv(tmp, index=False))  # repr: every float round-trips
     print(f"wrote {out} ({len(df)} samples, {path.duration_s:g} s at {args.rate_hz:g} Hz)")
     return 0
 

@@ -121,20 +121,20 @@ def register(sub) -> None:
     from covana.report.pages import DEFAULT_OUT
 
     p = sub.add_parser("trade", help="compare sensor sets across scenarios (and sweep a parameter)")
-    p.add_argument("study", metavar="STUDY.toml", help="study file (covana.studies.study)")
+    p.add_argument("study", metavar="STUDY.toml", help="study file (format: docs/study-format.md)")
     p.add_argument("--format", choices=FORMATS, default="table")
-    p.add_argument("--plot", metavar="FILE.png", default=None, help="write the trade figure (and sweeps)")
+    p.add_argument("--plot", metavar="FILE.png", default=None, help="write the trade figure (and sweeps) as PNG (default: none)")
     p.set_defaults(func=cmd_trade)
 
     p = sub.add_parser("check", help="check a study's sensors against its requirements (exit 1 on a failure)")
-    p.add_argument("study", metavar="STUDY.toml", help="study file (covana.studies.study)")
+    p.add_argument("study", metavar="STUDY.toml", help="study file (format: docs/study-format.md)")
     p.add_argument("--format", choices=FORMATS, default="table")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("allocate", help="cheapest per-source 1-sigma values meeting a study's requirements")
-    p.add_argument("study", metavar="STUDY.toml", help="study file with [allocate] and [costs] (covana.studies.study)")
+    p.add_argument("study", metavar="STUDY.toml", help="study file with [allocate] and [costs] (format: docs/study-format.md)")
     p.add_argument("--format", choices=FORMATS, default="table")
-    p.add_argument("--out", metavar="SENSOR.toml", default=None, help="write the allocated sensor file")
+    p.add_argument("--out", metavar="SENSOR.toml", default=None, help="write the allocated sensor file (format: docs/sensor-format.md; default: none)")
     p.add_argument("--solver", default=None, help="cvxpy solver (default CLARABEL, HIGHS for grades)")
     p.set_defaults(func=cmd_allocate)
 
@@ -145,7 +145,7 @@ def register(sub) -> None:
                     "into DIR/index.html (self-contained) and DIR/README.md with fig-*.png. The folder is "
                     "replaced only when the new report is complete.")
     p.add_argument("study", nargs="?", metavar="STUDY.toml", default=None,
-                   help="a study file (needs covana.studies.study); default: the paper's report")
+                   help="a study file (format: docs/study-format.md); default: the paper's report")
     p.add_argument("--out", default=None, metavar="DIR",
                    help=f"report folder (default {DEFAULT_OUT}, or reports/<study name> for a study)")
     p.add_argument("--quick", action="store_true",
