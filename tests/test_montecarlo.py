@@ -441,6 +441,8 @@ def test_arw_heading_sigma_is_the_same_at_10_and_50_hz():
 # -- CLI ---------------------------------------------------------------------------------------
 VALIDATE_KEYS = {"quantity", "time_s", "predicted_sigma", "sample_sigma", "ratio", "ratio_ci_low",
                  "ratio_ci_high", "consistent"}
+VALIDATE_ADDED_KEYS = {"within_1sigma", "within_2sigma", "within_3sigma", "nees_block", "nees", "nees_low",
+                       "nees_high", "nees_consistent"}
 
 
 def test_cli_validate_json_records(capsys):
@@ -451,7 +453,7 @@ def test_cli_validate_json_records(capsys):
     recs = json.loads(out)
     assert len(recs) == 24
     for rec in recs:
-        assert set(rec) == VALIDATE_KEYS
+        assert set(rec) == VALIDATE_KEYS | VALIDATE_ADDED_KEYS  # issue 12: fractions and NEES added
         assert rec["quantity"] in QUANTITIES and rec["time_s"] in (20.0, 40.0)
         assert isinstance(rec["consistent"], bool)
         assert rec["ratio"] == pytest.approx(rec["sample_sigma"] / rec["predicted_sigma"], rel=1e-9)

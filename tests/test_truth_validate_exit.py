@@ -56,7 +56,7 @@ def _scaled_analyse(monkeypatch, k):
 def test_a_consistent_covariance_exits_0(mc, capsys):
     assert main(ARGS) == 0
     out = capsys.readouterr().out
-    assert "NEES" in out and "False" not in out
+    assert "NEES" in out and out.rstrip().endswith("the covariance matches the Monte Carlo")
     assert len(mc.memo) == 1
 
 
@@ -65,7 +65,7 @@ def test_a_wrong_covariance_exits_1(mc, monkeypatch, capsys, k):
     _scaled_analyse(monkeypatch, k)
     assert main(ARGS) == 1
     out = capsys.readouterr().out
-    assert "False" in out
+    assert " NO" in out and "inconsistent: " in out.rstrip().splitlines()[-1]
     assert len(mc.memo) == 1  # the same Monte Carlo as the consistent run
 
 

@@ -16,6 +16,7 @@ import sys
 import numpy as np
 
 from covana.app.options import default_times
+from covana.app.terminal import budget_text, check_rank_by, fill, validate_text, validate_verdict
 from covana.errors import CovanaValueError
 from covana.io import format_table, write_atomic
 from covana.workload import analysis_work, check, trajectory_work
@@ -270,22 +271,24 @@ def cmd_budget(args) -> int:
     from covana.aided.tables import with_design_rows
     from covana.lincov.budget import budget
 
+    from covana.lincov.budget import budget_quantities
+
+    rank_by = getattr(args, "rank_by", "horiz_m")
     a = _analyse(args, args.times)
+    check_rank_by(rank_by, budget_quantities(a))
     df = budget(a, by=args.by)
     aided = hasattr(a, "design_sigma")
     if aided:
         df = with_design_rows(a, df)
     if args.format == "table":
-        from covana.lincov.budget import budget_table
-
         what = f"estimation error with {a.aiding.name}, " if aided else ""
-        with _pd_display():
-            for t in a.time_s:
-                print(f"\n1-sigma budget at t = {t:g} s ({what}{args.imu} on {args.scenario})")
-                print(budget_table(df, t).to_string())
+        for t in a.time_s:
+            print("\n" + fill(f"1-sigma budget at t = {t:g} s ({what}{args.imu} on {args.scenario}), sources "
+                              f"by their share of the variance of {rank_by}"))
+            sys.stdout.write(budget_text(df, t, rank_by=rank_by))
         if aided:
-            print("\ntotal: the true 1-sigma (every source); design: what the filter believes; "
-                  "ratio: total / design (> 1: the filter is optimistic)")
+            print("\n" + fill("total: the true 1-sigma (every source); design: what the filter believes; "
+                              "ratio: total / design (> 1: the filter is optimistic)"))
     else:
         _emit(df, args.format)
     return 0
@@ -336,10 +339,10 @@ def cmd_linearity(args) -> int:
                           "flagged": bool(c.ratio[q].iloc[i] > c.threshold)}
                          for q in QUANTITIES for i, t in enumerate(c.ratio.time_s)])
     if args.format == "table":
-        print(c.summary())
-        with _pd_display():
-            print(c.ratio.set_index("time_s").T.rename_axis("|mean| / sigma").map(lambda v: f"{v:.2g}")
-                  .to_string())
+        from covana.app.terminal import linearity_text
+
+        print(c.summary())  # the library's line first (as before), the verdict in words last
+        sys.stdout.write(linearity_text(c))
     else:
         _emit(long, args.format)
     return 0 if c.passed else 1
@@ -422,17 +425,34 @@ def cmd_validate(args) -> int:
     if args.format == "json":
         cols = ["quantity", "time_s", "predicted_sigma", "sample_sigma", "ratio", "ratio_ci_low",
                 "ratio_ci_high", "consistent"]
-        print(json.dumps(table[cols].to_dict(orient="records"), indent=1))
+        print(json.dumps(_validate_records(table, ne, cols), indent=1))
+        note(validate_verdict(table, ne))
     else:
-        with _pd_display():
-            print(f"Monte Carlo {args.runs} runs (seed {args.seed}) of {args.scenario} with {args.imu} "
-                  f"against the covariance, {100 * args.confidence:g} % intervals")
-            print(table[["quantity", "time_s", "predicted_sigma", "sample_sigma", "ratio", "ratio_ci_low",
-                         "ratio_ci_high", "within_1sigma", "within_2sigma", "within_3sigma",
-                         "consistent"]].to_string(index=False))
-            print("\nNEES (chi-square bounds)")
-            print(ne.to_string(index=False))
+        print(f"Monte Carlo {args.runs} runs (seed {args.seed}) of {args.scenario} with {args.imu} "
+              f"against the covariance, {100 * args.confidence:g} % intervals")
+        sys.stdout.write(validate_text(table, ne))
     return 0 if bool(table.consistent.all()) and bool(ne.consistent.all()) else 1
+
+
+def _validate_records(table, ne, cols):
+    """The JSON records of ``validate``: ``cols`` of each check, the fractions of the runs
+    inside 1/2/3 sigma, and the NEES of the check's block (position, velocity, attitude) at
+    its time (``nees``, ``nees_low``, ``nees_high``, ``nees_consistent``; null for a quantity
+    outside the blocks, such as roll or an aided filter's sensor terms)."""
+    from covana.montecarlo.consistency import NEES_BLOCKS
+
+    block_of = {q: b for b, qs in NEES_BLOCKS.items() for q in qs}
+    by = {(r.block, float(r.time_s)): r for r in ne.itertuples()}
+    extra = [c for c in ("within_1sigma", "within_2sigma", "within_3sigma") if c in table.columns]
+    out = table[list(cols) + extra].to_dict(orient="records")
+    for rec in out:
+        b = block_of.get(rec["quantity"])
+        r = by.get((b, float(rec["time_s"])))
+        rec["nees_block"] = b
+        rec["nees"], rec["nees_low"], rec["nees_high"] = ((float(r.nees), float(r.low), float(r.high))
+                                                          if r is not None else (None, None, None))
+        rec["nees_consistent"] = bool(r.consistent) if r is not None else None
+    return out
 
 
 def _aided_duration(path, aiding, times):
@@ -470,23 +490,16 @@ def _validate_aided(args, path, sensor, times) -> int:
     cols = ["quantity", "time_s", "predicted_sigma", "sample_sigma", "ratio", "ratio_ci_low", "ratio_ci_high",
             "consistent"]
     if args.format == "json":
-        out = table[cols].to_dict(orient="records")
+        out = _validate_records(table, ne, cols)
         for rec, d in zip(out, design.to_dict(orient="records")):
             rec["design_sigma"], rec["design_consistent"] = d["predicted_sigma"], d["consistent"]
         print(json.dumps(out, indent=1))
+        note(validate_verdict(table, ne, design=design))
     else:
-        show = table[cols].copy()
-        show.insert(3, "design_sigma", design.predicted_sigma.to_numpy())
-        show["design_consistent"] = design.consistent.to_numpy()
-        with _pd_display():
-            print(f"Monte Carlo {args.runs} runs (seed {args.seed}) of {args.scenario} with {args.imu} and "
-                  f"{aiding.name} (EKF in the loop) against the filter's true covariance, "
-                  f"{100 * args.confidence:g} % intervals; design_sigma: what the filter believes")
-            print(show.to_string(index=False))
-            print("\nNEES against the true covariance (chi-square bounds)")
-            print(ne.to_string(index=False))
-            n_bad = int((~design.consistent).sum())
-            print(f"\nagainst the design covariance: {len(design) - n_bad} of {len(design)} checks consistent")
+        print(f"Monte Carlo {args.runs} runs (seed {args.seed}) of {args.scenario} with {args.imu} and "
+              f"{aiding.name} (EKF in the loop) against the filter's true covariance, "
+              f"{100 * args.confidence:g} % intervals; design sigma: what the filter believes")
+        sys.stdout.write(validate_text(table, ne, design=design))
     return 0 if bool(table.consistent.all()) and bool(ne.consistent.all()) else 1
 
 

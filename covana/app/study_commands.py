@@ -22,7 +22,12 @@ def cmd_trade(args) -> int:
     result = trade(study)
     if args.plot:
         path = save_figure(plot_trade(result), args.plot)
-    sys.stdout.write(report(result, args.format))
+    if args.format == "table":
+        from covana.app.terminal import trade_text
+
+        sys.stdout.write(trade_text(result))
+    else:
+        sys.stdout.write(report(result, args.format))
     if args.plot:
         print(f"wrote {path}", file=sys.stderr)
     return 0
@@ -32,7 +37,16 @@ def cmd_check(args) -> int:
     """``covana check STUDY.toml``: exit 0 when every requirement passes, 1 when any fails."""
     from covana.studies.spec import check_study
 
-    return check_study(args.study, args.format)
+    if args.format != "table":
+        return check_study(args.study, args.format)
+    from covana.app.terminal import check_text
+    from covana.studies.spec import check, exit_code
+    from covana.studies.study import load_study
+
+    study = load_study(args.study)
+    df = check(study)
+    sys.stdout.write(check_text(study, df))
+    return exit_code(df)
 
 
 def cmd_allocate(args) -> int:
@@ -48,7 +62,12 @@ def cmd_allocate(args) -> int:
         return 1
     if args.out:
         write_text_atomic(args.out, sensor_toml(result.sensor))
-    sys.stdout.write(report(result, args.format))
+    if args.format == "table":
+        from covana.app.terminal import allocate_text
+
+        sys.stdout.write(allocate_text(result))
+    else:
+        sys.stdout.write(report(result, args.format))
     if args.out:
         print(f"wrote {args.out}", file=sys.stderr)
     return 0 if result.met else 1
