@@ -89,6 +89,8 @@ def format_value(x, unit: str | None = None, *, zero: float = 0.0) -> str:
     """
     if x is None:
         return ""
+    if isinstance(x, str):  # text in a numeric-looking column (a blank, a name) stays as it is
+        return x
     if isinstance(x, (bool, np.bool_)):
         return "yes" if x else "NO"
     if isinstance(x, (int, np.integer)):
@@ -428,8 +430,8 @@ def allocate_text(result, *, width: int | None = None) -> str:
     out.append(render(keys, cols, width=width))
     if result.verification is not None:
         v = result.verification
-        out.append(f"\nverification: {result.sensor.name} propagated again (value: the statistic; bound: the "
-                   f"conservative linear bound the allocation used)\n")
+        out.append("\n" + fill(f"verification: {result.sensor.name} propagated again (value: the statistic; "
+                                f"bound: the conservative linear bound the allocation used)", width) + "\n")
         vu = v.unit.tolist()
         vk = [Column("id", v.id, align="left")]
         vc = [Column("scenario", v.scenario, align="left", group="what"),
