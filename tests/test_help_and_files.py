@@ -34,8 +34,11 @@ REGENERATE = "regenerate the page: python tests/test_help_and_files.py"
 # -- the pages, generated from the docstrings ------------------------------------------------
 def _inline(text: str) -> str:
     """reST inline markup as Markdown: ``x`` and :role:`~a.b.x` as `x`."""
-    text = re.sub(r":[a-z]+:`~?([^`]+)`", lambda m: f"`{m.group(1).split('.')[-1] if '~' in m.group(0) else m.group(1)}`",
-                  text)
+    def role(m):
+        name = m.group(2)
+        return f"`{name.split('.')[-1] if m.group(1) else name}`"
+
+    text = re.sub(r":[a-z]+:`(~?)([^`]+)`", role, text)
     return text.replace("``", "`")
 
 
@@ -143,7 +146,7 @@ def study_format_page() -> str:
     doc = textwrap.dedent(st.__doc__)
     title, _, body = doc.strip().partition("\n")
     # the paragraph about the Python modules behind the format is for programmers: left out
-    body = re.sub(r"\nThis module is the public face.*?\n\n", "\n\n", body, flags=re.S)
+    body = re.sub(r"\nThis module is the public face.*?\n\n", "\n\n", body, flags=re.DOTALL)
     return ("<!-- Generated from the docstring of covana/studies/study.py by tests/test_help_and_files.py:"
             " edit the docstring, then run python tests/test_help_and_files.py -->\n"
             f"# Study files\n\n{_inline(title.strip())}\n\n" + rst_to_markdown(body) +
@@ -366,6 +369,7 @@ def test_argparse_errors_are_one_line(argv, word, capsys):
     (["budget", "flight", "--imu", "nosuch-imu", "--times", "10"], "--imu: "),
     (["trade", "nosuch-study.toml"], "STUDY.toml: "),
     (["allan", "nosuch-imu"], "SENSOR: "),
+    (["trajectory", "--out", "x.csv"], "SCENARIO: "),
 ])
 def test_errors_use_the_users_words(argv, word, capsys):
     from covana.app.cli import main

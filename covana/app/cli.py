@@ -48,7 +48,8 @@ from covana.errors import CovanaError
 
 
 #: Help of the SCENARIO and --imu arguments.
-SCENARIO_HELP = "built-in scenario (stationary, flight, ballistic: covana trajectory --list) or trajectory TOML/CSV file"
+SCENARIO_HELP = ("built-in scenario (stationary, flight, ballistic: covana trajectory --list) or trajectory "
+                 "TOML/CSV file")
 IMU_HELP = (f"catalogue sensor (dtg-t100, fog-910, nav-rlg, tactical-mems, ...) or sensor TOML file "
             f"(format: {opt.SENSOR_FORMAT_DOC}); required")
 
@@ -98,7 +99,8 @@ def build_parser() -> opt.OneLineParser:
     p = sub.add_parser("trajectory", help="write a reference trajectory and its ideal IMU to CSV")
     p.add_argument("scenario", nargs="?", metavar="SCENARIO", help=SCENARIO_HELP + " (required without --list)")
     p.add_argument("--list", action="store_true", help="list the built-in scenarios")
-    p.add_argument("--rate-hz", type=opt.positive("--rate-hz"), default=100.0, help="sample rate in Hz (default 100 Hz)")
+    p.add_argument("--rate-hz", type=opt.positive("--rate-hz"), default=100.0,
+                   help="sample rate in Hz (default 100 Hz)")
     p.add_argument("--duration-s", type=opt.positive("--duration-s"), default=None,
                    help="truncate or extend the scenario to this length in s (default: the scenario's own)")
     p.add_argument("--out", metavar="FILE.csv",
@@ -157,7 +159,8 @@ def build_parser() -> opt.OneLineParser:
     p.add_argument("--times", type=opt.times, default=None, metavar="T1,T2,...",
                    help="output times in s, comma-separated multiples of 1/--rate-hz (default: the scenario's "
                         "quarter, half and end, whole seconds)")
-    p.add_argument("--rate-hz", type=opt.positive("--rate-hz"), default=100.0, help="IMU sample rate in Hz (default 100 Hz)")
+    p.add_argument("--rate-hz", type=opt.positive("--rate-hz"), default=100.0,
+                   help="IMU sample rate in Hz (default 100 Hz)")
     p.add_argument("--confidence", type=opt.probability("--confidence"), default=0.999,
                    help="confidence of each verdict's interval, a probability in (0, 1) (default 0.999)")
     p.add_argument("--workers", type=opt.integer("--workers", 1, "a number of processes"), default=None,
@@ -234,11 +237,13 @@ def _warning_note(caught) -> None:
 OPTION_OF = {"rate_hz": "--rate-hz", "dt_s": "--dt-s", "times_s": "--times", "every_s": "--every-s",
              "duration_s": "--duration-s", "seed": "--seed", "workers": "--workers",
              "checkpoint": "--checkpoint", "scheduler": "--scheduler", "baro_tau_s": "--baro-tau-s",
-             "n_runs": "--runs", "path_or_name": "SCENARIO", "sensor": "--imu"}
+             "n_runs": "--runs", "path_or_name": "SCENARIO", "sensor": "--imu", "threshold": "--threshold",
+             "confidence": "--confidence"}
 #: The study commands' arguments (a study file's own keys keep their names).
 STUDY_OPTION_OF = {"solver": "--solver", "study": "STUDY.toml"}
-#: Commands whose arguments differ from :data:`OPTION_OF`.
-COMMAND_OPTION_OF = {"allan": {"sensor": "SENSOR", "rate_hz": "--rate-hz", "tau_max_s": "--tau-max-s"}}
+#: Commands whose arguments differ from :data:`OPTION_OF` (these entries replace its).
+COMMAND_OPTION_OF = {"allan": {"sensor": "SENSOR", "tau_max_s": "--tau-max-s"},
+                     "trajectory": {"trajectory": "SCENARIO"}}
 STUDY_COMMANDS = ("trade", "check", "allocate", "report")
 
 
@@ -247,7 +252,7 @@ def _option_message(exc: BaseException, command: str | None) -> str:
     text = _one_prefix(" ".join(str(exc).split()))
     head, sep, rest = text.partition(":")
     key = head.split(" (")[0]
-    names = COMMAND_OPTION_OF.get(command) or (STUDY_OPTION_OF if command in STUDY_COMMANDS else OPTION_OF)
+    names = {**(STUDY_OPTION_OF if command in STUDY_COMMANDS else OPTION_OF), **COMMAND_OPTION_OF.get(command, {})}
     if sep and key in names:
         return _one_prefix(names[key] + head[len(key):] + sep + rest)
     return text
