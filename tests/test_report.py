@@ -368,7 +368,7 @@ def test_study_report_from_a_real_study_file(tmp_path):
                  '[[sensor]]\nref = "fog-910"\nlabel = "fog"\n', encoding="utf-8")
     out = report.study_report(f, tmp_path / "out", progress=False)
     text = (out / "index.html").read_text(encoding="utf-8")
-    assert text.count("data:image/png;base64,") == 1
+    assert text.count("data:image/png;base64,") == 2  # the navigation errors and the ranking's trade figure
     for key in ("table-budget-ballistic-dtg-t100", "table-budget-ballistic-fog", "table-summary"):
         assert f'<table id="{key}"' in text
 

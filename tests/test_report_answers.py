@@ -175,6 +175,13 @@ def test_robust_ylim_clips_a_one_sample_spike_and_marks_it():
     lo, hi, clipped = robust_ylim([g])
     assert not clipped and hi >= g.max()
     assert mark_clipped(ax, t, {"g": (g, "C1")}, lo, hi, "m") == 0
+    # an outage's drift (10 % of the time) beside a far better sensor's flat curve is a feature,
+    # not a spike: the flat curve does not set the bulk
+    drift = np.where((t > 300) & (t <= 360), ((t - 300) / 60.0) ** 2 * 100.0, 1.0)
+    flat = [np.zeros_like(t)] * 5 + [0.01 * np.ones_like(t)]
+    lo, hi, clipped = robust_ylim(flat + [drift])
+    assert not clipped and hi >= 100.0
+    assert robust_ylim(flat + [drift], pooled=True)[2]  # pooled, the flat curves would clip it
     # symmetric: +-the bulk of the magnitudes
     lo, hi, clipped = robust_ylim([-y], symmetric=True)
     assert clipped and lo == -hi and 3.0 <= hi <= 3.5

@@ -35,14 +35,15 @@ def _length_scale(values) -> tuple[float, str]:
 
 
 def robust_ylim(series, *, percentile: float = 99.0, spike_span: float = 1.0, pad: float = 0.08,
-                pooled: bool = True, symmetric: bool = False):
+                pooled: bool = False, symmetric: bool = False):
     """Y-limits from the bulk of ``series``, so that brief spikes do not set the scale.
 
-    The bulk is the ``percentile`` and ``100 - percentile`` of every finite value
-    of every series pooled (``pooled``; else the widest of each series' own
-    percentiles, so that many flat curves do not hide a smaller term's plateau),
-    widened to include 0 (``symmetric``: +-the percentile of the magnitudes, the
-    padding a fraction of that half-range).  A side of the range keeps the
+    The bulk is the widest of each series' own ``percentile`` and ``100 -
+    percentile`` (so that many flat curves, e.g. a far better sensor's, do not make
+    another's real feature, such as the drift of an outage, look like a spike;
+    ``pooled``: of every finite value of every series pooled), widened to include
+    0 (``symmetric``: +-the percentile of the magnitudes, the padding a fraction
+    of that half-range).  A side of the range keeps the
     data's extreme unless it lies more than ``spike_span`` bulk spans beyond the
     bulk: then that side is the bulk's (``pad`` of its span beyond) and the values
     beyond it are clipped (:func:`mark_clipped` marks them).  A curve that grows
@@ -323,7 +324,7 @@ def fig_gyro_terms(panels: dict, *, title: str, axis: str = "N", show_f: bool = 
             # the zoom row: the widest bulk of each smaller term (a plateau of one term is not a spike)
             vals = [v for _, _, _, vs in group for v in vs]
             lo, hi, clipped = (robust_ylim(vals) if r == 0 else
-                               robust_ylim(vals, percentile=97.0, pooled=False, symmetric=True, pad=0.3))
+                               robust_ylim(vals, percentile=97.0, symmetric=True, pad=0.3))
             for ax, t, curves, _ in group:
                 ax.set_ylim(lo, hi)
                 if clipped:

@@ -76,13 +76,13 @@ def paper_document(*, quick: bool = False, progress: bool = True, seed: int = 0,
     steps = Steps(8, progress)
     steps("stationary 41 h (paper-stationary): propagation, periods, eigenvalues")
     st = stationary_case(quick=quick)
-    steps("flight (dtg-t100, fog-910): propagation, gyro terms, one realisation each")
+    steps("flight (DTG T-100, FOG-910): propagation, gyro terms, one realisation each")
     fl = flight_case(quick=quick, seed=seed)
-    steps("ballistic (dtg-t100): propagation, gyro terms")
+    steps("ballistic (DTG T-100): propagation, gyro terms")
     bc = ballistic_case(quick=quick)
     mc_n = mc_runs or (20 if quick else 100)
     mc_rate = mc_rate_hz or (25.0 if quick else 50.0)
-    steps(f"monte carlo: flight with fog-910, full scale and 0.1x, {mc_n} runs each at {mc_rate:g} Hz")
+    steps(f"monte carlo: flight with FOG-910, full scale and 0.1x, {mc_n} runs each at {mc_rate:g} Hz")
     mc = monte_carlo_check(quick=quick, runs=mc_n, rate_hz=mc_rate, seed=seed,
                            progress=progress and sys.stderr.isatty())
 
