@@ -137,11 +137,11 @@ def _validate_frames(ratio):
 
 def test_validate_verdicts():
     table, ne = _validate_frames([1.0, 1.1, 0.9])
-    assert tm.validate_verdict(table, ne) == ("3 of 3 checks consistent, NEES 2 of 2 within its chi-square bounds; "
+    assert tm.validate_verdict(table, ne) == ("3 of 3 checks consistent, NEES 2 of 2 within their chi-square bounds; "
                                               "the covariance matches the Monte Carlo")
     table, ne = _validate_frames([1.0, 1.9, 2.1])
     assert tm.validate_verdict(table, ne) == (
-        "1 of 3 checks consistent, NEES 2 of 2 within its chi-square bounds; inconsistent: pos_d_m, vel_d_mps at "
+        "1 of 3 checks consistent, NEES 2 of 2 within their chi-square bounds; inconsistent: pos_d_m, vel_d_mps at "
         "300 s (the runs spread more than predicted (sample/predicted up to 2.100); vertical channel beyond the "
         "linear model: see `covana linearity`)")
     text = tm.validate_text(table, ne, width=80)

@@ -306,9 +306,11 @@ def budget_text(df, time_s: float, *, rank_by: str = "horiz_m", width: int | Non
     total = wide.loc["total"] if "total" in wide.index else None
     keys = [Column("source", rows, align="left"),
             Column(f"% var\n{rank_by}", [format_value(p, "%") if np.isfinite(p) else "" for p in pct])]
-    qs = list(wide.columns)
-    order = [rank_by] + [q for q in qs if q != rank_by and quantity_group(q) == quantity_group(rank_by)]
-    order += [q for q in qs if q not in order]
+    groups: dict = {}
+    for q in sorted(wide.columns, key=lambda q: q != "horiz_m"):  # horiz_m heads the position block
+        groups.setdefault(quantity_group(q), []).append(q)
+    first = groups.pop(quantity_group(rank_by))
+    order = [rank_by] + [q for q in first if q != rank_by] + [q for g in groups.values() for q in g]
     columns = []
     for q in order:
         unit = split_unit(q)[1]
@@ -505,7 +507,7 @@ def validate_verdict(table, ne, *, design=None) -> str:
     ne_ok = ne.consistent.astype(bool) if len(ne) else ne.get("consistent", [])
     parts = [f"{n_ok} of {n} checks consistent"]
     if len(ne):
-        parts[0] += f", NEES {int(ne_ok.sum())} of {len(ne)} within its chi-square bounds"
+        parts[0] += f", NEES {int(ne_ok.sum())} of {len(ne)} within their chi-square bounds"
     bad = table[~ok]
     if len(bad):
         high = bad[bad.ratio > bad.ratio_ci_high]
@@ -524,7 +526,8 @@ def validate_verdict(table, ne, *, design=None) -> str:
         parts.append(f"NEES outside its bounds: {_at_times(zip(b.block, b.time_s))}")
     if design is not None:
         d_ok = int(design.consistent.astype(bool).sum())
-        parts.append(f"against the design covariance {d_ok} of {len(design)} consistent")
+        parts.append(f"against the design covariance (what the filter believes; not in the exit status) {d_ok} of "
+                     f"{len(design)} consistent")
     if n_ok == n and (not len(ne) or ne_ok.all()):
         parts.append("the covariance matches the Monte Carlo")
     return "; ".join(parts)
