@@ -42,6 +42,9 @@ from covana.lincov.propagate import _noise_P0, _step_averages
 from covana.lincov.shaping import shaped_noise_terms, white_noise_qd
 
 _CHUNK_STEPS = 2048
+#: Chunks whose step terms are built ahead, each in its own worker thread (the model is
+#: the slower half of the work: two builders keep the main thread's composition busy).
+_AHEAD = 2
 #: Longest interval composed at once (steps); longer ones are split by events that do nothing.
 _MAX_INTERVAL = 16
 #: Shaping states per source (the most channels of a sensor term).
@@ -297,13 +300,13 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             progress(c1, Kn)
 
     chunks = [(c0, min(Kn, c0 + _CHUNK_STEPS)) for c0 in range(0, Kn, _CHUNK_STEPS)]
-    pool = ThreadPoolExecutor(1)
+    pool = ThreadPoolExecutor(_AHEAD)
     try:
-        ahead = pool.submit(model, *chunks[0]) if chunks else None
+        ahead = [pool.submit(model, *c) for c in chunks[:_AHEAD]]
         for k, (c0, c1) in enumerate(chunks):
-            Phi, U, Gam, alp, Qa, Phif, Qf = ahead.result()
-            if k + 1 < len(chunks):
-                ahead = pool.submit(model, *chunks[k + 1])
+            Phi, U, Gam, alp, Qa, Phif, Qf = ahead.pop(0).result()
+            if k + _AHEAD < len(chunks):
+                ahead.append(pool.submit(model, *chunks[k + _AHEAD]))
             _chunk(c0, c1, Phi, U, Gam, alp, Qa, Phif, Qf)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
