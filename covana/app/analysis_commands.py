@@ -208,20 +208,6 @@ def _emit(df, fmt: str, *, float_format="%.6g"):
     sys.stdout.write(format_table(df, fmt, float_format=float_format))
 
 
-class _pd_display:
-    """pandas display options for the terminal tables."""
-
-    def __enter__(self):
-        import pandas as pd
-
-        self._ctx = pd.option_context("display.width", 200, "display.max_columns", 50,
-                                      "display.float_format", "{:.6g}".format)
-        self._ctx.__enter__()
-
-    def __exit__(self, *exc):
-        self._ctx.__exit__(*exc)
-
-
 #: Below this |latitude| the Schuler pair's split is set by R_N != R_E rather than by the
 #: Foucault rate Omega sin L (they are equal near 1.7 deg).
 FOUCAULT_MIN_LAT_DEG = 2.0
@@ -312,7 +298,7 @@ def cmd_propagate(args) -> int:
         design, ratio = a.design_sigma(), a.sigma_ratio()
         cols = [c for c in df.columns if c != "time_s"]
         df = pd.concat([df, design[cols].add_prefix("design_"), ratio[cols].add_prefix("ratio_")], axis=1)
-    out = write_atomic(args.out, lambda tmp: df.to_csv(tmp, index=False, float_format="%.10g"))
+    out = write_atomic(args.out, lambda tmp: df.to_csv(tmp, index=False, float_format="%.17g"))
     print(f"wrote {out} ({len(df)} rows, 1-sigma every {args.every_s:g} s)")
     return 0
 
@@ -516,7 +502,7 @@ def cmd_simulate(args) -> int:
     df = simulate(args.scenario, load_sensor(args.imu), seed=args.seed, rate_hz=args.rate_hz,
                   every_s=args.every_s, baro_tau_s=None if args.no_baro else args.baro_tau_s,
                   max_memory_gb=args.max_memory_gb)
-    out = write_atomic(args.out, lambda tmp: df.to_csv(tmp, index=False, float_format="%.10g"))
+    out = write_atomic(args.out, lambda tmp: df.to_csv(tmp, index=False, float_format="%.17g"))
     print(f"wrote {out} ({len(df)} rows: true and computed trajectories, errors)")
     return 0
 
