@@ -7,21 +7,18 @@ child) and checked empty afterwards; with a headless chromium on the machine
 page and the test reads the rendered text over the DevTools protocol.
 """
 
-import contextlib
-import itertools
-import json
 import os
-import shutil
 import signal
-import socket
-import subprocess
-import sys
 import time
-import urllib.request
 from pathlib import Path
 
 import numpy as np
 import pytest
+from gui_browser import CHROMIUM, NO_CHROMIUM, Page, chromium_page
+from gui_browser import end_group as _end_group  # noqa: F401  (the names the GUI tests used)
+from gui_browser import free_port as _free_port
+from gui_browser import live_in_group as _live_in_group
+from gui_browser import served as _served
 
 from covana.lincov.budget import budget, budget_table
 from covana.errors import CovanaValueError
@@ -157,6 +154,7 @@ def test_format_value():
 
     assert format_value(53031.4) == "53,031" and format_value(109.63) == "109.6"
     assert format_value(0.012345) == "0.01235" and format_value(float("nan")) == "n/a"
+    assert format_value(0.0) == "0" and format_value(-0.0) == "0" and format_value(1.15e-18) == "1.15e-18"
 
 
 def test_parse_times():
@@ -166,75 +164,24 @@ def test_parse_times():
             parse_times(text, 600.0)
 
 
-def _free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _live_in_group(pgid: int) -> list:
-    """(pid, command) of every process of process group ``pgid`` that is not a zombie (/proc)."""
-    out = []
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            stat = (d / "stat").read_text()
-            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace").strip()
-        except OSError:
-            continue
-        state, _ppid, pgrp = stat[stat.rindex(")") + 2:].split()[:3]
-        if int(pgrp) == pgid and state != "Z":
-            out.append((int(d.name), cmd))
-    return out
-
-
-def _end_group(pgid: int, grace_s: float = 30.0) -> None:
-    """SIGTERM the whole group, then SIGKILL what is left after ``grace_s``."""
-    for sig, wait in ((signal.SIGTERM, grace_s), (signal.SIGKILL, 10.0)):
-        try:
-            os.killpg(pgid, sig)
-        except ProcessLookupError:
-            return
-        deadline = time.monotonic() + wait
-        while _live_in_group(pgid) and time.monotonic() < deadline:
-            time.sleep(0.2)
-        if not _live_in_group(pgid):
-            return
-
-
-@contextlib.contextmanager
-def _served(port: int):
-    """`covana gui` on ``port`` in its own process group; the whole group ends on exit, and
-    the exit fails if any process of it is still alive (Streamlit is a grandchild)."""
-    proc = subprocess.Popen([sys.executable, "-m", "covana.app.cli", "gui", "--headless", "--port", str(port)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    pgid = proc.pid  # a new session: its leader's pid is the group id
-    try:
-        deadline = time.monotonic() + 90
-        while True:
-            try:
-                with urllib.request.urlopen(f"http://127.0.0.1:{port}/_stcore/health", timeout=2) as r:
-                    assert r.read().decode().strip() == "ok"
-                    break
-            except OSError:
-                if proc.poll() is not None or time.monotonic() > deadline:
-                    pytest.fail(f"covana gui did not come up on port {port} (exit status {proc.poll()})")
-                time.sleep(0.5)
-        yield pgid
-    finally:
-        _end_group(pgid)
-        proc.wait(timeout=30)
-    left = _live_in_group(pgid)
-    assert not left, f"processes of `covana gui` left running: {left}"
-
-
 def test_covana_gui_serves_and_leaves_no_process():
     """The command answers Streamlit's health check, runs Streamlit as its child, and ending
     its process group ends both (the old test terminated only `covana`, orphaning Streamlit)."""
     with _served(_free_port()) as pgid:
         cmds = [c for _, c in _live_in_group(pgid)]
         assert any("streamlit run" in c and str(APP) in c for c in cmds), cmds
+        # loopback by default, and the viewer's toolbar (no Deploy button)
+        (st_cmd,) = [c for c in cmds if "streamlit run" in c]
+        assert "--server.address 127.0.0.1" in st_cmd and "--client.toolbarMode viewer" in st_cmd, st_cmd
+
+
+def test_covana_gui_address_and_port_are_checked(capsys):
+    from covana.app.cli import main
+
+    assert main(["gui", "--address", "", "--headless"]) == 2
+    assert "--address: expected a host name or IP address" in capsys.readouterr().err
+    assert main(["gui", "--port", "0", "--headless"]) == 2
+    assert "--port: expected a TCP port 1..65535, found 0" in capsys.readouterr().err
 
 
 def test_covana_gui_ends_streamlit_when_it_is_terminated():
@@ -248,41 +195,14 @@ def test_covana_gui_ends_streamlit_when_it_is_terminated():
         assert not _live_in_group(pgid), _live_in_group(pgid)
 
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
-
-_PAGE_STATE = ("JSON.stringify({title: document.title, text: document.body ? document.body.innerText : '',"
-               " running: !!document.querySelector('[data-testid=stStatusWidgetRunningIcon]'),"
-               " exceptions: document.querySelectorAll('[data-testid=stException]').length,"
-               " metrics: document.querySelectorAll('[data-testid=stMetric]').length})")
-
-
 async def _rendered_page(ws_url: str, timeout_s: float) -> dict:
-    """Poll the page over the DevTools protocol until Streamlit has shown its metrics and is
-    no longer running the script (or the time is up); the page's state then."""
-    import asyncio
-
-    from tornado.websocket import websocket_connect  # Streamlit's own web server library
-
-    ws = await websocket_connect(ws_url, max_message_size=1 << 26)
-    try:
-        deadline = time.monotonic() + timeout_s
-        for n in itertools.count(1):
-            ws.write_message(json.dumps({"id": n, "method": "Runtime.evaluate",
-                                         "params": {"expression": _PAGE_STATE, "returnByValue": True}}))
-            while True:
-                msg = json.loads(await ws.read_message())
-                if msg.get("id") == n:
-                    break
-            state = json.loads(msg["result"]["result"]["value"])
-            done = (state["metrics"] or state["exceptions"]) and not state["running"]
-            if done or time.monotonic() > deadline:
-                return state
-            await asyncio.sleep(0.5)
-    finally:
-        ws.close()
+    """The page's state once Streamlit has shown its metrics and is no longer running the
+    script (or the time is up)."""
+    async with Page(ws_url, timeout_s) as page:
+        return await page.settled(lambda s: s["metrics"] or s["exceptions"])
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="needs a headless chromium (apt-get install chromium)")
+@pytest.mark.skipif(CHROMIUM is None, reason=NO_CHROMIUM)
 def test_the_served_page_renders_the_library_numbers(tmp_path):
     """A real browser on the served page: the title, the library's headline numbers and
     budget rows are shown, and no exception box (a page that raises fails here)."""
@@ -290,29 +210,9 @@ def test_the_served_page_renders_the_library_numbers(tmp_path):
 
     from covana.app.gui import format_value
 
-    port, devtools = _free_port(), _free_port()
-    with _served(port):
-        browser = subprocess.Popen([CHROMIUM, "--headless", "--disable-gpu", "--no-sandbox",
-                                    f"--remote-debugging-port={devtools}", f"--user-data-dir={tmp_path}",
-                                    f"http://127.0.0.1:{port}/"],
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-        try:
-            deadline = time.monotonic() + 60
-            while True:
-                try:
-                    with urllib.request.urlopen(f"http://127.0.0.1:{devtools}/json/list", timeout=2) as r:
-                        pages = [t for t in json.load(r) if t["type"] == "page"]
-                    if pages:
-                        break
-                except OSError:
-                    pass
-                if browser.poll() is not None or time.monotonic() > deadline:
-                    pytest.fail("chromium's DevTools endpoint did not come up")
-                time.sleep(0.2)
-            state = asyncio.run(_rendered_page(pages[0]["webSocketDebuggerUrl"], 150))
-        finally:
-            _end_group(browser.pid, grace_s=5)
-            browser.wait(timeout=30)
+    port = _free_port()
+    with _served(port), chromium_page(f"http://127.0.0.1:{port}/", tmp_path) as ws_url:
+        state = asyncio.run(_rendered_page(ws_url, 150))
     assert state["exceptions"] == 0, state["text"][-2000:]
     assert state["title"] == "covana"
     text = state["text"]

@@ -14,12 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_gui import (  # the served page's machinery
-    CHROMIUM,
-    _end_group,
-    _free_port,
-    _served,
-)
+from gui_browser import Page, centre_of, chromium_page, free_port, needs_chromium, served, tab_js
 
 from covana.aided.aiding import load_aiding
 from covana.aided.closed_loop import analyse_aided
@@ -72,7 +67,7 @@ def _snapshot(at) -> dict:
         "info": [i.value for i in at.info],
         "tabs": [t.label for t in at.tabs],
         "tables": [d.value.to_csv() for d in at.dataframe],
-        "images": len(at.get("image")),
+        "images": len(at.tabs[1].get("image")),  # the history tab's (the aided figure)
     }
 
 
@@ -206,13 +201,7 @@ _AIDING_BOX = ("(() => {const b = [...document.querySelectorAll('[data-testid=st
                ".find(e => e.innerText.split('\\n')[0].trim() === 'aiding');"
                " if (!b) return null; b.scrollIntoView({block: 'center'}); const r = b.getBoundingClientRect();"  # the box: the bottom of the widget
                " return JSON.stringify({x: r.x + r.width / 2, y: r.y + r.height - 18});})()")
-_OPTION = ("(() => {const o = [...document.querySelectorAll('[role=option]')].find(e => e.innerText.trim() === "
-           "'%s'); if (!o) return null; const r = o.getBoundingClientRect();"
-           " return JSON.stringify({x: r.x + r.width / 2, y: r.y + r.height / 2});})()")
-_STATE = ("JSON.stringify({text: document.body ? document.body.innerText : '',"
-          " running: !!document.querySelector('[data-testid=stStatusWidgetRunningIcon]'),"
-          " exceptions: document.querySelectorAll('[data-testid=stException]').length,"
-          " images: document.querySelectorAll('[data-testid=stImage] img, [data-testid=stImage]').length})")
+_OPTION = "[...document.querySelectorAll('[role=option]')].find(e => e.innerText.trim() === '%s')"
 
 
 async def _aided_screenshot(ws_url: str, example: str, out: Path, timeout_s: float) -> dict:
@@ -221,103 +210,36 @@ async def _aided_screenshot(ws_url: str, example: str, out: Path, timeout_s: flo
     screenshot the Budget tab (aided-budget.png beside ``out``) and the history tab
     (``out``); the page's state then."""
     import asyncio
-    import base64
-    import json
-    import time
 
-    from tornado.websocket import websocket_connect
-
-    ws = await websocket_connect(ws_url, max_message_size=1 << 27)
-    ids = iter(range(1, 10 ** 6))
-
-    async def call(method, **params):
-        n = next(ids)
-        ws.write_message(json.dumps({"id": n, "method": method, "params": params}))
-        while True:
-            msg = json.loads(await ws.read_message())
-            if msg.get("id") == n:
-                return msg.get("result", {})
-
-    async def value(expr):
-        r = await call("Runtime.evaluate", expression=expr, returnByValue=True)
-        v = r.get("result", {}).get("value")
-        return None if v is None else json.loads(v)
-
-    async def until(expr, ok):
-        while time.monotonic() < deadline:
-            v = await value(expr)
-            if v is not None and ok(v):
-                return v
-            await asyncio.sleep(0.5)
-        return await value(expr)
-
-    async def click(at):
-        for kind in ("mousePressed", "mouseReleased"):
-            await call("Input.dispatchMouseEvent", type=kind, x=at["x"], y=at["y"], button="left", clickCount=1)
-
-    deadline = time.monotonic() + timeout_s
-    try:
-        await call("Emulation.setDeviceMetricsOverride", width=1500, height=1300, deviceScaleFactor=1, mobile=False)
-        await until(_STATE, lambda s: "horizontal DRMS" in s["text"] and not s["running"])
-        box = await until(_AIDING_BOX, lambda v: True)
-        await click(box)
-        option = await until(_OPTION % example, lambda v: True)
-        await click(option)
+    async with Page(ws_url, timeout_s) as page:
+        await page.call("Emulation.setDeviceMetricsOverride", width=1500, height=1300, deviceScaleFactor=1,
+                        mobile=False)
+        await page.settled(lambda s: "horizontal DRMS" in s["text"])
+        await page.click(await page.until(_AIDING_BOX))
+        await page.click(await page.until(centre_of(_OPTION % example)))
         await asyncio.sleep(1.0)
-        await until(_STATE, lambda s: "Aided by" in s["text"] and not s["running"])
+        await page.settled(lambda s: "Aided by" in s["text"])
         await asyncio.sleep(1.0)
-        shot = await call("Page.captureScreenshot", format="png")
-        out.with_name("aided-budget.png").write_bytes(base64.b64decode(shot["data"]))
-        tab = await until("(() => {const t = [...document.querySelectorAll('[role=tab]')].find(e => "
-                          "e.innerText.trim() === 'Sigma history'); if (!t) return null;"
-                          " const r = t.getBoundingClientRect(); return JSON.stringify({x: r.x + r.width / 2,"
-                          " y: r.y + r.height / 2});})()", lambda v: True)
-        await click(tab)
-        state = await until(_STATE, lambda s: s["images"] > 0 and not s["running"])
+        await page.screenshot(out.with_name("aided-budget.png"))
+        await page.click(await page.until(centre_of(tab_js("Sigma history"))))
+        state = await page.settled(lambda s: s["images"] > 0)
         await asyncio.sleep(1.0)  # the image decoded
-        shot = await call("Page.captureScreenshot", format="png")
-        out.write_bytes(base64.b64decode(shot["data"]))
+        await page.screenshot(out)
         return state
-    finally:
-        ws.close()
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="needs a headless chromium (apt-get install chromium)")
+@needs_chromium
 def test_the_served_page_with_aiding_renders(tmp_path):
     """A real browser chooses the GNSS outage example with mouse clicks: the aided page is
     shown (the unmodelled terms line, the design and ratio rows, the true vs design figure),
     with no exception box; screenshots aided-budget.png and aided-page.png (the history tab)
     are kept in the test's folder."""
     import asyncio
-    import json
-    import subprocess
-    import time
-    import urllib.request
 
-    port, devtools = _free_port(), _free_port()
+    port = free_port()
     shot = tmp_path / "aided-page.png"
-    with _served(port):
-        browser = subprocess.Popen([CHROMIUM, "--headless", "--disable-gpu", "--no-sandbox",
-                                    f"--remote-debugging-port={devtools}", f"--user-data-dir={tmp_path / 'profile'}",
-                                    f"http://127.0.0.1:{port}/"],
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-        try:
-            deadline = time.monotonic() + 60
-            while True:
-                try:
-                    with urllib.request.urlopen(f"http://127.0.0.1:{devtools}/json/list", timeout=2) as r:
-                        pages = [t for t in json.load(r) if t["type"] == "page"]
-                    if pages:
-                        break
-                except OSError:
-                    pass
-                if browser.poll() is not None or time.monotonic() > deadline:
-                    pytest.fail("chromium's DevTools endpoint did not come up")
-                time.sleep(0.2)
-            state = asyncio.run(_aided_screenshot(pages[0]["webSocketDebuggerUrl"], GNSS_OUTAGE.name, shot, 150))
-        finally:
-            _end_group(browser.pid, grace_s=5)
-            browser.wait(timeout=30)
+    with served(port), chromium_page(f"http://127.0.0.1:{port}/", tmp_path / "profile") as ws_url:
+        state = asyncio.run(_aided_screenshot(ws_url, GNSS_OUTAGE.name, shot, 150))
     assert state["exceptions"] == 0, state["text"][-2000:]
     text = state["text"]
     assert "Aided by gnss-1hz-outage" in text and "The filter does not model" in text

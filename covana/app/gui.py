@@ -9,6 +9,13 @@ the eigen-period checks.  Every number is the library's (`covana.lincov.propagat
 Run with ``covana gui`` (needs the ``gui`` extra: ``pip install -e '.[gui]'``),
 which starts Streamlit on this module's page, `covana/gui_app.py`.
 
+The sensor can be edited term by term and axis by axis in its datasheet units (the
+paper's Fig. 11; `covana.app.gui_editor`): the page then analyses the edited sensor and
+offers it for download as a sensor file.  Two sensors' error terms are shown side by side
+on shared scales (Fig. 12), and the trajectory's flight with an attitude and heading
+indicator at a chosen instant (`covana.app.gui_views`).  Every table shows its numbers
+as the headline metrics do (:func:`format_value`).
+
 The page is built by :func:`render`; the work behind it by plain functions
 (:func:`load_case`, :func:`run_analysis`, :func:`history`, :func:`trade_table`,
 :func:`linearity`, :func:`mode_table`), which raise covana's errors for bad input: the page shows
@@ -94,9 +101,13 @@ def parse_times(text: str, duration_s: float) -> tuple:
 
 
 def format_value(v: float) -> str:
-    """A headline number: 4 significant digits, whole numbers with separators from 10^4."""
+    """A number of the page (metrics and tables alike): 4 significant digits, whole numbers
+    with separators from 10^4, an exact zero as 0."""
+    v = float(v)
     if not np.isfinite(v):
         return "n/a"
+    if v == 0:
+        return "0"
     return f"{v:,.0f}" if abs(v) >= 1e4 else f"{v:.4g}"
 
 
@@ -181,14 +192,18 @@ def run_analysis(case: Case):
     return _analyse(case, path, sensor, list(case.times_s))
 
 
-def history(case: Case, n_points: int = 300):
-    """1-sigma of every quantity on a uniform grid of about ``n_points`` times."""
+def history_analysis(case: Case, n_points: int = 300):
+    """The free-inertial analysis on a uniform grid of ``n_points + 1`` times."""
     from covana.lincov.propagate import analyse
 
     path, sensor = load_case(case.scenario, case.sensor, case.duration_s)
     times = np.linspace(0.0, path.duration_s, n_points + 1)
-    a = analyse(path, sensor, times_s=times, dt_s=case.dt_s, baro=_baro(path, case.baro_tau_s))
-    return a.sigma()
+    return analyse(path, sensor, times_s=times, dt_s=case.dt_s, baro=_baro(path, case.baro_tau_s))
+
+
+def history(case: Case, n_points: int = 300):
+    """1-sigma of every quantity on a uniform grid of about ``n_points`` times."""
+    return history_analysis(case, n_points).sigma()
 
 
 def aided_history(case: Case):
@@ -257,11 +272,6 @@ def mode_table(case: Case):
 # the page
 
 
-def _choose_file(st, label, key, suffixes):
-    """A path typed or uploaded (uploads are kept in a temporary file for the session)."""
-    return _typed_or_uploaded(st, label, key, suffixes)[0]
-
-
 def _typed_or_uploaded(st, label, key, suffixes):
     """(path, name) of a file typed or uploaded: an upload is kept in a temporary file for
     the session, and its name is the uploaded file's own (None for a typed path)."""
@@ -282,14 +292,33 @@ def _typed_or_uploaded(st, label, key, suffixes):
     return typed.strip(), None
 
 
-def _number_columns(df, fmt="%.4g"):
-    """Four significant digits (or ``fmt``) in every numeric column of a table."""
-    import streamlit as st
-
+def formatted(df):
+    """``df`` for ``st.dataframe`` with every number shown as the headline metrics show it
+    (:func:`format_value`: 4 significant digits, separators from 10^4, exact zeros 0); the
+    values themselves (sorting, the harness's ``.value``) stay the numbers."""
     from pandas.api.types import is_bool_dtype, is_numeric_dtype
 
-    return {c: st.column_config.NumberColumn(format=fmt) for c in df.columns
-            if is_numeric_dtype(df[c]) and not is_bool_dtype(df[c])}
+    cols = [c for c in df.columns if is_numeric_dtype(df[c]) and not is_bool_dtype(df[c])]
+    return df.style.format(format_value, subset=cols)
+
+
+def table_height(n_rows: int) -> int:
+    """Pixels that show ``n_rows`` rows and the header of ``st.dataframe`` without a scroll
+    bar (35 px a row, as Streamlit draws them), so the last row (``total``) is in view."""
+    return 35 * (n_rows + 1) + 3
+
+
+def share_chart(share, x_title: str):
+    """Horizontal bars of each source's percent of the variance (``share``: columns source,
+    percent), largest on top, every label whole (Vega-Lite cuts them at 180 px by default,
+    which made gyro.bias.x and gyro.bias.y the same "gyro.bias...")."""
+    import altair as alt
+
+    return alt.Chart(share).mark_bar().encode(
+        x=alt.X("percent:Q", title=x_title),
+        y=alt.Y("source:N", sort="-x", title=None, axis=alt.Axis(labelLimit=0, labelOverlap=False)),
+        tooltip=["source", alt.Tooltip("percent:Q", format=".4g")],
+    )
 
 
 def _sidebar(st):
@@ -300,8 +329,8 @@ def _sidebar(st):
     sb.header("Trajectory")
     scen_choice = sb.selectbox("scenario", list(SCENARIOS) + [FILE_CHOICE], index=list(SCENARIOS).index("flight"),
                                key="scenario")
-    scenario = _choose_file(st, "trajectory", "scenario", [".toml", ".csv"]) if scen_choice == FILE_CHOICE \
-        else scen_choice
+    scenario, scen_name = _typed_or_uploaded(st, "trajectory", "scenario", [".toml", ".csv"]) \
+        if scen_choice == FILE_CHOICE else (scen_choice, None)
     duration_s = None
     if scen_choice == "stationary":
         duration_s = 3600.0 * sb.number_input("duration (h)", min_value=0.1, max_value=200.0, value=41.0,
@@ -309,7 +338,8 @@ def _sidebar(st):
     sb.header("Sensor")
     names = sorted(CATALOGUE)
     sens_choice = sb.selectbox("sensor", names + [FILE_CHOICE], index=names.index("dtg-t100"), key="sensor")
-    sensor = _choose_file(st, "sensor", "sensor", [".toml"]) if sens_choice == FILE_CHOICE else sens_choice
+    sensor, sens_name = _typed_or_uploaded(st, "sensor", "sensor", [".toml"]) if sens_choice == FILE_CHOICE \
+        else (sens_choice, None)
     sb.header("Analysis")
     times_text = sb.text_input("output times (s)", key="times", placeholder="a quarter, half and the end",
                                help="comma-separated, e.g. 100, 300, 600; empty: a quarter, half and the "
@@ -326,10 +356,11 @@ def _sidebar(st):
                               help="a Kalman filter with measurements (docs/aiding.md); none: free inertial")
     aiding = (None, None) if aid_choice == NO_AIDING else (examples[aid_choice], None) \
         if aid_choice in examples else _typed_or_uploaded(st, "aiding", "aiding", [".toml"])
-    return scenario, duration_s, sensor, times_text, (dt or None), (tau if damped else None), by, aiding
+    names = {scenario: scen_name or scenario, sensor: sens_name or sensor}  # how the page names them
+    return scenario, duration_s, sensor, times_text, (dt or None), (tau if damped else None), by, aiding, names
 
 
-def _aided_history_panel(st, case, sensor, run):
+def _aided_history_panel(st, case, sensor, run, names=None):
     """True (solid) and design (dashed) 1-sigma of the chosen sensors with the case's aiding,
     the saw-tooth zoomed, outages shaded (`covana.report.aided_figures.fig_aided_history`);
     ``run`` analyses a case (the page's cached `aided_history`)."""
@@ -344,7 +375,7 @@ def _aided_history_panel(st, case, sensor, run):
     except CovanaError as exc:
         st.error(str(exc))
         return
-    fig = fig_aided_history({os.path.basename(k): v for k, v in analyses.items()},
+    fig = fig_aided_history({(names or {}).get(k, os.path.basename(k)): v for k, v in analyses.items()},
                             title=f"{case_aiding(case).name}: true and design 1-sigma")
     st.pyplot(fig, clear_figure=False)
     a = analyses[sensor]
@@ -355,59 +386,9 @@ def _aided_history_panel(st, case, sensor, run):
                        file_name="aided_sigma_history.csv", mime="text/csv")
 
 
-def render(st):
-    """Build the page with the Streamlit module ``st`` (see `covana/gui_app.py`)."""
-    from covana.aided.tables import with_design_rows
-    from covana.lincov.budget import BUDGET_QUANTITIES, budget, budget_table
-    from covana.report.allan_figure import noise_terms_table
-    from covana.sensors.catalogue import CATALOGUE
-
-    st.set_page_config(page_title="covana", layout="wide")
-    st.title("covana: SDINS error budget")
-    scenario, duration_s, sensor, times_text, dt_s, tau, by, (aiding_ref, aiding_name) = _sidebar(st)
-    if not scenario or not sensor:
-        st.info("Choose a trajectory and a sensor file in the sidebar.")
-        return
-    if aiding_ref == "":
-        st.info("Choose an aiding file in the sidebar (or the aiding none).")
-        return
-
-    @st.cache_resource(show_spinner=False, max_entries=32)
-    def cached_analysis(case):
-        return run_analysis(case)
-
-    @st.cache_resource(show_spinner=False, max_entries=16)
-    def cached_history(case):
-        return history(case)
-
-    @st.cache_resource(show_spinner=False, max_entries=32)
-    def cached_linearity(case):
-        return linearity(case)
-
-    @st.cache_resource(show_spinner=False, max_entries=16)
-    def cached_aided_history(case):
-        return aided_history(case)
-
-    try:
-        path, model = load_case(scenario, sensor, duration_s)
-        times = parse_times(times_text, path.duration_s) if times_text.strip() else \
-            tuple(cli.default_times(path.duration_s))
-        if aiding_ref is None:
-            case = Case(scenario, sensor, times, dt_s, tau, duration_s, file_stamps(scenario, sensor))
-        else:
-            case = Case(scenario, sensor, times, dt_s, tau, duration_s,
-                        file_stamps(scenario, sensor, aiding_ref), aiding_ref, aiding_name)
-            aid = case_aiding(case)
-        with st.spinner("propagating..."):
-            a = cached_analysis(case)
-    except CovanaError as exc:
-        st.error(str(exc))
-        return
-    aided = case.aiding is not None
-
-    sig = a.sigma()
-    last = sig.iloc[-1]
-    st.caption(f"{sensor} on {scenario} ({path.duration_s:g} s), "
+def _headline(st, a, last, sensor_name, scenario_name, path, tau, aided, aid):
+    """The case's caption (what is analysed, by the names the user gave) and headline metrics."""
+    st.caption(f"{sensor_name} on {scenario_name} ({path.duration_s:g} s), "
                f"{'baro-damped, tau ' + format(tau, 'g') + ' s' if tau else 'free inertial vertical channel'}, "
                f"{a.info['n_steps']} model steps of {a.info['dt_s']:g} s")
     if aided:
@@ -421,18 +402,94 @@ def render(st):
     cols = st.columns(len(HEADLINE))
     for col, (q, label) in zip(cols, HEADLINE):
         col.metric(f"{label} at {last.time_s:g} s", format_value(last[q]))
-    if aided:  # the second-order tilt check is of the free-inertial model
-        st.caption("linearity check: of the free-inertial model only (not run with aiding)")
-    else:
+
+
+def render(st):
+    """Build the page with the Streamlit module ``st`` (see `covana/gui_app.py`)."""
+    from covana.aided.tables import with_design_rows
+    from covana.app.gui_editor import edited_file, editor, sensor_text
+    from covana.app.gui_views import flight_panel, two_sensors_panel
+    from covana.lincov.budget import BUDGET_QUANTITIES, budget, budget_table
+    from covana.report.allan_figure import noise_terms_table
+    from covana.sensors.catalogue import CATALOGUE
+
+    st.set_page_config(page_title="covana", layout="wide")
+    st.title("covana: SDINS error budget")
+    scenario, duration_s, sensor, times_text, dt_s, tau, by, (aiding_ref, aiding_name), names = _sidebar(st)
+    if not scenario or not sensor:
+        st.info("Choose a trajectory and a sensor file in the sidebar.")
+        return
+    if aiding_ref == "":
+        st.info("Choose an aiding file in the sidebar (or the aiding none).")
+        return
+
+    @st.cache_resource(show_spinner=False, max_entries=32)
+    def cached_analysis(case):
+        return run_analysis(case)
+
+    @st.cache_resource(show_spinner=False, max_entries=16)
+    def cached_history_analysis(case):
+        return history_analysis(case)
+
+    def cached_history(case):
+        return cached_history_analysis(case).sigma()
+
+    @st.cache_resource(show_spinner=False, max_entries=32)
+    def cached_linearity(case):
+        return linearity(case)
+
+    @st.cache_resource(show_spinner=False, max_entries=16)
+    def cached_aided_history(case):
+        return aided_history(case)
+
+    try:
+        path, model = load_case(scenario, sensor, duration_s)
+    except CovanaError as exc:
+        st.error(str(exc))
+        return
+    top = st.container()  # the caption and headline numbers, drawn after the editor has run
+    tab_budget, tab_hist, tab_trade, tab_modes, tab_resp, tab_edit, tab_two, tab_flight = st.tabs(
+        ["Budget", "Sigma history", "Sensor trade", "Eigen-periods", "Response", "Sensor editor",
+         "Two sensors", "Flight"])
+    with tab_edit:
+        edited = editor(st, model, names[sensor])
+    if edited is not None and edited is not model:  # the edited sensor, analysed from its own file
+        base, sensor, model = sensor, edited_file(edited), edited
+        names[sensor] = f"{names[base]} (edited)"
+        with tab_edit:
+            st.download_button("edited sensor as TOML (for --imu)", sensor_text(edited),
+                               file_name=f"{edited.name}.toml", mime="application/toml", key="editor_download")
+            with st.expander("the edited sensor file"):
+                st.code(sensor_text(edited), language="toml")
+
+    with top:
         try:
-            lin = cached_linearity(case)
+            times = parse_times(times_text, path.duration_s) if times_text.strip() else \
+                tuple(cli.default_times(path.duration_s))
+            if aiding_ref is None:
+                case = Case(scenario, sensor, times, dt_s, tau, duration_s, file_stamps(scenario, sensor))
+            else:
+                case = Case(scenario, sensor, times, dt_s, tau, duration_s,
+                            file_stamps(scenario, sensor, aiding_ref), aiding_ref, aiding_name)
+                aid = case_aiding(case)
+            with st.spinner("propagating..."):
+                a = cached_analysis(case)
         except CovanaError as exc:
             st.error(str(exc))
+            return
+        aided = case.aiding is not None
+        sig = a.sigma()
+        last = sig.iloc[-1]
+        _headline(st, a, last, names[sensor], names[scenario], path, tau, aided, aid if aided else None)
+        if aided:  # the second-order tilt check is of the free-inertial model
+            st.caption("linearity check: of the free-inertial model only (not run with aiding)")
         else:
-            (st.caption if lin.passed else st.warning)(lin.summary())
-
-    tab_budget, tab_hist, tab_trade, tab_modes, tab_resp = st.tabs(
-        ["Budget", "Sigma history", "Sensor trade", "Eigen-periods", "Response"])
+            try:
+                lin = cached_linearity(case)
+            except CovanaError as exc:
+                st.error(str(exc))
+            else:
+                (st.caption if lin.passed else st.warning)(lin.summary())
 
     with tab_budget:
         long = budget(a, by=by)
@@ -447,14 +504,14 @@ def render(st):
                          index=list(BUDGET_QUANTITIES).index("horiz_m"), key="budget_quantity")
         table = budget_table(long, t_sel)
         ranked = table.drop(after).sort_values(q, ascending=False).index.tolist() + after
-        st.dataframe(table.loc[ranked], width="stretch", column_config=_number_columns(table))
+        st.dataframe(formatted(table.loc[ranked]), width="stretch", height=table_height(len(ranked)))
         if aided:
             st.caption("total: the true 1-sigma (every source); design: what the filter believes; "
                        "ratio: total / design (> 1: the filter is optimistic)")
         share = budget_table(long, t_sel, value="percent")[q].drop(after)
         share = share[share > 0].rename("percent").rename_axis("source").reset_index()
-        st.bar_chart(share, x="source", y="percent", horizontal=True, sort="-percent",
-                     x_label="", y_label=f"percent of the variance of {q} at {t_sel:g} s")
+        st.altair_chart(share_chart(share, f"percent of the variance of {q} at {t_sel:g} s"), width="stretch",
+                        height=60 + 24 * len(share))  # a row a source: every label shown
         st.download_button("budget as CSV", long.to_csv(index=False), file_name="budget.csv", mime="text/csv")
         terms = noise_terms_table(model)  # each a row of the budget above
         if not terms.empty:
@@ -463,7 +520,7 @@ def render(st):
 
     with tab_hist:
         if aided:
-            _aided_history_panel(st, case, sensor, cached_aided_history)
+            _aided_history_panel(st, case, sensor, cached_aided_history, names)
         chosen = st.multiselect("quantities (1-sigma)", list(BUDGET_QUANTITIES) + ["cep50_m"],
                                 default=list(HISTORY_DEFAULT), key="history_quantities")
         if chosen:
@@ -491,7 +548,8 @@ def render(st):
             except CovanaError as exc:
                 st.error(str(exc))
             else:
-                st.dataframe(table, width="stretch", column_config=_number_columns(table))
+                table = table.rename(index=names)  # an upload or an edit by its name, never its file
+                st.dataframe(formatted(table), width="stretch")
 
     with tab_modes:
         try:
@@ -501,7 +559,7 @@ def render(st):
         else:
             st.write(f"Stationary error model at the start point, {lat_deg:.4g} deg, {h_m:g} m "
                      f"(tolerance {100 * rep.periods[0].rtol:g} %).")
-            st.dataframe(df, width="stretch", hide_index=True, column_config=_number_columns(df, "%.3g"))
+            st.dataframe(formatted(df), width="stretch", hide_index=True)
             v = rep.vertical
             st.write("vertical channel: " + (f"damped, time constant {v['time_constant_s']:.1f} s" if v["stable"]
                                              else "unstable (free inertial)"))
@@ -510,6 +568,11 @@ def render(st):
         st.write("Signed error caused by the sensor's parameter values (the paper's figures); "
                  "noise sources have zero mean.")
         resp = a.response()
-        st.dataframe(resp, width="stretch", hide_index=True, column_config=_number_columns(resp))
+        st.dataframe(formatted(resp), width="stretch", hide_index=True)
 
+    with tab_two:
+        two_sensors_panel(st, case, sensor, names, cached_history_analysis, aided)
+
+    with tab_flight:
+        flight_panel(st, path, scenario, names[scenario])
 

@@ -110,7 +110,12 @@ def cmd_gui(args) -> int:
                                "pip install -e '.[gui]' (or pip install streamlit)")
     if not 0 < args.port < 65536:
         raise CovanaValueError(f"--port: expected a TCP port 1..65535, found {args.port}")
+    address = str(getattr(args, "address", "127.0.0.1")).strip()
+    if not address or any(c.isspace() for c in address):
+        raise CovanaValueError(f"--address: expected a host name or IP address such as 127.0.0.1, found {address!r}")
+    # loopback unless asked otherwise; the viewer's toolbar (no Deploy button)
     cmd = [sys.executable, "-m", "streamlit", "run", str(APP), "--server.port", str(args.port),
+           "--server.address", address, "--client.toolbarMode", "viewer",
            "--server.headless", "true" if args.headless else "false", "--browser.gatherUsageStats", "false"]
 
     def _stop(signum, frame):
@@ -172,8 +177,10 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("gui", help="the error budget, sigma history, trade and eigen-periods in a browser",
-                       description="Serve covana's page (Streamlit) at http://localhost:PORT; stop with "
+                       description="Serve covana's page (Streamlit) at http://ADDRESS:PORT; stop with "
                                    "Ctrl-C. Needs the gui extra: pip install -e '.[gui]'.")
+    p.add_argument("--address", default="127.0.0.1",
+                   help="address to bind (default 127.0.0.1, this machine only; 0.0.0.0: every interface)")
     p.add_argument("--port", type=int, default=8501, help="TCP port (default 8501)")
     p.add_argument("--headless", action="store_true", help="do not open a browser window")
     p.set_defaults(func=cmd_gui)

@@ -1,0 +1,239 @@
+"""The GUI's figures beyond the budget: two sensors' error terms side by side (the paper's
+Fig. 12) and the flight view of a trajectory (Fig. 11's flight characteristics).
+
+:func:`term_histories` is each error source's 1-sigma contribution over time
+(`covana.lincov.budget.budget` of a history analysis), :func:`fig_two_sensors` lays two
+sensors' out on one scale per quantity, :func:`flight_samples` samples a path with its
+specific force and body rates (`covana.nav.imu.inverse_mechanization`), and
+:func:`fig_flight` / :func:`fig_instruments` draw it: ground track, altitude, speed,
+Euler angles, specific force, body rates, and an artificial horizon and heading dial at
+one instant.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from covana.errors import CovanaError
+
+#: Quantities of the side-by-side view, with their default selection.
+TWO_DEFAULT = ("horiz_m", "pos_d_m", "heading_arcsec")
+
+
+def term_histories(analysis, quantities) -> dict:
+    """Quantity -> DataFrame (index time_s, one column a source) of each source's 1-sigma
+    contribution, from an analysis on a time grid."""
+    from covana.lincov.budget import budget
+
+    long = budget(analysis, by="group")
+    long = long[long.source != "total"]
+    return {q: long[long.quantity == q].pivot(index="time_s", columns="source", values="sigma")
+            for q in quantities}
+
+
+def fig_two_sensors(histories: dict, quantities, *, title: str = "", log: bool = False):
+    """One row a quantity, one column a sensor (``histories``: label -> :func:`term_histories`):
+    every source's 1-sigma over time, one colour a source on both sides, and one y-scale a
+    row (shared by the two sensors, so the larger error is seen to be larger); ``log``: a
+    logarithmic y-axis, where the small terms show beside the dominant one."""
+    import matplotlib.pyplot as plt
+
+    labels = list(histories)
+    sources = []
+    for h in histories.values():
+        for q in quantities:
+            sources += [s for s in h[q].columns if s not in sources]
+    colours = {s: plt.get_cmap("tab20")(i % 20) for i, s in enumerate(sources)}
+    fig, axes = plt.subplots(len(quantities), len(labels), figsize=(6.2 * len(labels), 2.9 * len(quantities)),
+                             sharey="row", sharex=True, squeeze=False, layout="constrained")
+    for j, label in enumerate(labels):
+        for i, q in enumerate(quantities):
+            ax = axes[i, j]
+            df = histories[label][q]
+            shown = [s for s in df.columns if np.any(df[s].to_numpy() > 0)]
+            for s in shown:
+                ax.plot(df.index, df[s], color=colours[s], lw=1.3, label=s)
+            ax.grid(alpha=0.3, which="both")
+            if log and shown:
+                ax.set_yscale("log")
+            if i == 0:
+                ax.set_title(label, fontsize=11)
+            if j == 0:
+                ax.set_ylabel(f"1-sigma {q}")
+            if i == len(quantities) - 1:
+                ax.set_xlabel("time (s)")
+    handles = {s: plt.Line2D([], [], color=colours[s], lw=2) for s in sources}
+    fig.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=min(5, len(handles)), fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def flight_samples(path, n_points: int = 400):
+    """The path on a uniform grid of ``n_points + 1`` times: a DataFrame with time_s,
+    north_m / east_m of the start, h_m, speed_mps, roll/pitch/heading_deg, fx..fz_mps2
+    (specific force, body axes) and wx..wz_degps (inertial body rate)."""
+    import pandas as pd
+
+    from covana.nav.earth import WGS84
+    from covana.nav.imu import inverse_mechanization
+
+    t = np.linspace(0.0, path.duration_s, n_points + 1)
+    tr = path.evaluate(t)
+    f_b, w_b = inverse_mechanization(tr)
+    lat0, lon0 = float(tr.lat_rad[0]), float(tr.lon_rad[0])
+    R_N, R_E = WGS84.radii(lat0)
+    eul = np.degrees(tr.euler_rad)
+    cols = {"time_s": t, "north_m": (tr.lat_rad - lat0) * R_N, "east_m": (tr.lon_rad - lon0) * R_E * np.cos(lat0),
+            "h_m": tr.h_m, "speed_mps": np.linalg.norm(tr.v_n, axis=1),
+            "roll_deg": eul[:, 0], "pitch_deg": eul[:, 1], "heading_deg": np.mod(eul[:, 2], 360.0)}
+    for i, ax in enumerate("xyz"):
+        cols[f"f{ax}_mps2"] = f_b[:, i]
+    for i, ax in enumerate("xyz"):
+        cols[f"w{ax}_degps"] = np.degrees(w_b[:, i])
+    return pd.DataFrame(cols)
+
+
+def fig_flight(df, t_s: float):
+    """Ground track, altitude, speed, Euler angles, specific force and body rates of the
+    samples ``df`` (:func:`flight_samples`), the instant ``t_s`` marked on each."""
+    import matplotlib.pyplot as plt
+
+    k = int(np.argmin(np.abs(df.time_s.to_numpy() - t_s)))
+    fig, axes = plt.subplots(2, 3, figsize=(15, 7.2), layout="constrained")
+    ax = axes[0, 0]
+    scale, unit = (1e3, "km") if max(np.ptp(df.north_m), np.ptp(df.east_m)) > 5e3 else (1.0, "m")
+    ax.plot(df.east_m / scale, df.north_m / scale, color="black", lw=1.5)
+    ax.plot(df.east_m.iloc[0] / scale, df.north_m.iloc[0] / scale, "o", color="tab:green", label="start")
+    ax.plot(df.east_m.iloc[k] / scale, df.north_m.iloc[k] / scale, "o", color="tab:red", label=f"{t_s:g} s")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set(xlabel=f"east of start ({unit})", ylabel=f"north of start ({unit})", title="ground track")
+    ax.legend(fontsize=8)
+    t = df.time_s
+    panels = [(axes[0, 1], [("h_m", "altitude")], "altitude (m)"),
+              (axes[0, 2], [("speed_mps", "ground speed")], "speed (m/s)"),
+              (axes[1, 0], [("roll_deg", "roll"), ("pitch_deg", "pitch"), ("heading_deg", "heading")], "angle (deg)"),
+              (axes[1, 1], [(f"f{a}_mps2", f"f{a}") for a in "xyz"], "specific force, body (m/s^2)"),
+              (axes[1, 2], [(f"w{a}_degps", f"omega {a}") for a in "xyz"], "inertial body rate (deg/s)")]
+    for ax, series, ylabel in panels:
+        for col, label in series:
+            ax.plot(t, df[col], lw=1.3, label=label)
+        ax.axvline(t.iloc[k], color="tab:red", lw=0.9, ls="--")
+        ax.set(xlabel="time (s)", ylabel=ylabel)
+        ax.grid(alpha=0.3)
+        if len(series) > 1:
+            ax.legend(fontsize=8)
+    return fig
+
+
+def fig_instruments(roll_deg: float, pitch_deg: float, heading_deg: float):
+    """An artificial horizon (the horizon line rolled and moved down by a pitch up, 10 deg a tick)
+    and a heading dial (N up, the needle at ``heading_deg``) at one instant."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Polygon
+
+    fig, (ah, hd) = plt.subplots(1, 2, figsize=(7.0, 3.5), layout="constrained")
+    r, p = np.radians(roll_deg), pitch_deg / 45.0  # 45 deg of pitch: the dial's radius
+    # the ground: below the horizon line through (0, -p) at angle -roll
+    d = np.array([np.cos(r), np.sin(r)])  # a right bank turns the horizon anticlockwise
+    n = np.array([-d[1], d[0]])
+    c = -p * n
+    ground = [c + 3 * d, c + 3 * d - 3 * n, c - 3 * d - 3 * n, c - 3 * d]
+    clip = Circle((0, 0), 1.0, transform=ah.transData)
+    ah.add_patch(Circle((0, 0), 1.0, color="#6fa8dc"))
+    g = ah.add_patch(Polygon(ground, closed=True, color="#b07d48"))
+    g.set_clip_path(clip)
+    for deg in range(-30, 31, 10):
+        if deg == 0:
+            continue
+        cc = c + (deg / 45.0) * n
+        ln, = ah.plot(*np.array([cc - 0.15 * d, cc + 0.15 * d]).T, color="white", lw=1)
+        ln.set_clip_path(clip)
+    line, = ah.plot(*np.array([c - 3 * d, c + 3 * d]).T, color="white", lw=2)
+    line.set_clip_path(clip)
+    ah.plot([-0.45, -0.12, 0, 0.12, 0.45], [0, 0, -0.08, 0, 0], color="gold", lw=3)  # the aircraft symbol
+    ah.add_patch(Circle((0, 0), 1.0, fill=False, lw=2, color="black"))
+    ah.set_title(f"attitude: roll {roll_deg:.1f} deg, pitch {pitch_deg:.1f} deg", fontsize=10)
+    hd.add_patch(Circle((0, 0), 1.0, fill=False, lw=2, color="black"))
+    for deg in range(0, 360, 30):
+        a = np.radians(90 - deg)
+        hd.plot([0.88 * np.cos(a), np.cos(a)], [0.88 * np.sin(a), np.sin(a)], color="black", lw=1)
+        hd.text(0.74 * np.cos(a), 0.74 * np.sin(a), {0: "N", 90: "E", 180: "S", 270: "W"}.get(deg, str(deg // 10)),
+                ha="center", va="center", fontsize=9, weight="bold" if deg % 90 == 0 else "normal")
+    a = np.radians(90 - heading_deg)
+    hd.annotate("", xy=(0.62 * np.cos(a), 0.62 * np.sin(a)), xytext=(0, 0),
+                arrowprops=dict(arrowstyle="-|>", color="tab:red", lw=2.5))
+    hd.set_title(f"heading {heading_deg:.1f} deg", fontsize=10)
+    for ax in (ah, hd):
+        ax.set_xlim(-1.05, 1.05)
+        ax.set_ylim(-1.05, 1.05)
+        ax.set_aspect("equal")
+        ax.axis("off")
+    return fig
+
+
+# -------------------------------------------------------------------------------------------------
+# the page's panels
+
+def two_sensors_panel(st, case, sensor, names, run, aided):
+    """The page's sensor and another side by side: each error source's 1-sigma over time, one
+    scale a quantity (the paper's Fig. 12); ``run`` is the page's cached `history_analysis`."""
+    from covana.app.gui import with_sensor
+    from covana.lincov.budget import BUDGET_QUANTITIES
+    from covana.sensors.catalogue import CATALOGUE
+
+    others = [s for s in sorted(CATALOGUE) if s != sensor]
+    default = next((s for s in ("fog-910", "dtg-t100") if s in others), others[0])
+    c1, c2, c3 = st.columns([1, 2, 0.6])
+    other = c1.selectbox("beside", others, index=others.index(default), key="two_sensor",
+                         help="a catalogue sensor, on the same trajectory, times step and baro loop")
+    qs = c2.multiselect("quantities", list(BUDGET_QUANTITIES), default=list(TWO_DEFAULT), key="two_quantities")
+    log = c3.checkbox("log scale", value=True, key="two_log", help="the small terms beside the dominant one")
+    if aided:
+        st.caption("free inertial (the aided filter's terms are in the Budget tab)")
+    if not qs:
+        return
+    try:
+        histories = {names.get(sensor, sensor): term_histories(run(case), qs),
+                     other: term_histories(run(with_sensor(case, other)), qs)}
+    except CovanaError as exc:
+        st.error(str(exc))
+        return
+    st.pyplot(fig_two_sensors(histories, qs, title="each error source's 1-sigma contribution, "
+                                                 "one scale per quantity", log=log), clear_figure=True)
+
+
+def flight_panel(st, path, ref: str, name: str):
+    """The trajectory's flight: ground track, altitude, speed, Euler angles, specific force
+    and body rates, and the attitude and heading at the slider's instant (``ref``: the
+    trajectory's name or file, ``name``: how the page names it)."""
+    from covana.app.gui import file_stamps, format_value
+
+    @st.cache_resource(show_spinner=False, max_entries=8)
+    def samples(_path, key):
+        return flight_samples(_path)
+
+    try:
+        df = samples(path, (ref, path.duration_s, file_stamps(ref)))
+    except CovanaError as exc:
+        st.error(str(exc))
+        return
+    t = st.slider("time (s)", 0.0, float(path.duration_s), 0.0, step=max(float(path.duration_s) / 400, 0.01),
+                  key="flight_time")
+    k = int(np.argmin(np.abs(df.time_s.to_numpy() - t)))
+    row = df.iloc[k]
+    c1, c2 = st.columns([1, 1.2])
+    with c1:
+        st.pyplot(fig_instruments(row.roll_deg, row.pitch_deg, row.heading_deg), clear_figure=True)
+    with c2:
+        cols = st.columns(3)
+        cols[0].metric("altitude (m)", format_value(row.h_m))
+        cols[1].metric("speed (m/s)", format_value(row.speed_mps))
+        cols[2].metric("heading (deg)", format_value(row.heading_deg))
+        st.caption(f"{name} at {row.time_s:g} s: roll {row.roll_deg:.2f} deg, pitch {row.pitch_deg:.2f} deg, "
+                   f"specific force ({row.fx_mps2:.3f}, {row.fy_mps2:.3f}, {row.fz_mps2:.3f}) m/s^2 (body), "
+                   f"body rate ({row.wx_degps:.3f}, {row.wy_degps:.3f}, {row.wz_degps:.3f}) deg/s")
+    st.pyplot(fig_flight(df, row.time_s), clear_figure=True)
+
+
+__all__ = ["TWO_DEFAULT", "fig_flight", "fig_instruments", "fig_two_sensors", "flight_samples", "flight_panel", "term_histories", "two_sensors_panel"]
