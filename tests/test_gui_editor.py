@@ -55,6 +55,15 @@ def test_boxes_start_at_the_sensor_values_and_change_nothing_untouched():
     assert edited_model(m, {}) is m
 
 
+def test_a_matrix_term_keeps_its_off_diagonal_entries():
+    m = load_sensor("dtg-t100")  # mass unbalance: a full matrix in deg/h/g
+    e = edited_model(m, {box_key("gyro.mass_unbalance", None, "z"): 7.0})
+    k = np.pi / 180 / 3600 / 9.80665  # deg/h/g in SI (standard gravity)
+    want = np.array([[5, -5, 0], [5, 5, 0], [0, 5, 7]]) * k
+    assert np.allclose(e.gyro.mass_unbalance, want, rtol=1e-9, atol=0)
+    assert not np.allclose(m.gyro.mass_unbalance, want, rtol=1e-9, atol=0)
+
+
 def test_stochastic_terms_per_axis():
     m = load_sensor("nav-rlg")
     e = edited_model(m, {box_key("gyro.arw", None, "y"): 0.004, box_key("accel.vrw", None, "z"): 30.0})
@@ -162,6 +171,11 @@ async def _edit_in_browser(ws_url: str, key: str, value: str, out: Path, timeout
         await asyncio.sleep(1.5)  # the table and chart drawn
         after = await page.settled()
         await page.screenshot(out)
+        for tab, name in (("Two sensors", "two-sensors.png"), ("Flight", "flight.png")):
+            await page.click(await page.until(centre_of(tab_js(tab))))
+            await asyncio.sleep(2.0)  # the figures decoded
+            await page.settled()
+            await page.screenshot(out.with_name(name))
         return before, after
 
 
@@ -188,4 +202,5 @@ def test_the_served_page_edits_a_sensor_in_a_browser(tmp_path):
     assert after["exceptions"] == 0, after["text"][-2000:]
     assert f"{label}\n\n{format_value(sig1.horiz_m)}" in after["text"], after["text"][:1500]
     assert "dtg-t100 (edited) on flight" in after["text"] and "covana-gui" not in after["text"]
-    assert shot.stat().st_size > 10_000 and shot.with_name("editor.png").stat().st_size > 10_000
+    for name in ("editor.png", "two-sensors.png", "flight.png"):
+        assert shot.with_name(name).stat().st_size > 10_000, name

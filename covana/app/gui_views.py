@@ -62,6 +62,11 @@ def fig_two_sensors(histories: dict, quantities, *, title: str = "", log: bool =
                 ax.set_ylabel(f"1-sigma {q}")
             if i == len(quantities) - 1:
                 ax.set_xlabel("time (s)")
+    if log:  # six decades below each row's largest term: the start's tiny values do not set the scale
+        for i, q in enumerate(quantities):
+            top = max(float(np.nanmax(h[q].to_numpy())) if h[q].size else 0.0 for h in histories.values())
+            if top > 0:
+                axes[i, 0].set_ylim(top * 1e-6, top * 3)
     handles = {s: plt.Line2D([], [], color=colours[s], lw=2) for s in sources}
     fig.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=min(5, len(handles)), fontsize=8)
     if title:
