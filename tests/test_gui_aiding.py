@@ -108,6 +108,7 @@ def test_gnss_outage_example_budget_is_the_librarys():
     assert len(at.tabs[1].get("image")) == 1
 
 
+@pytest.mark.slow  # a long page run: the default run keeps a faster test of the same path
 def test_aided_budget_by_time_and_axis():
     """At the end of the outage (360 s, not a default time: typed), by axis."""
     at = _page()
@@ -154,6 +155,7 @@ def test_bad_uploaded_aiding_file_is_one_red_line(name):
     assert not at.metric  # nothing half-computed is shown
 
 
+@pytest.mark.slow  # a long page run: the default run keeps a faster test of the same path
 def test_aiding_none_is_the_free_inertial_page():
     """The default is no aiding; the page shows the free-inertial library numbers, and after
     an aided run, choosing none again gives the same page as a fresh one."""
@@ -178,6 +180,7 @@ def test_aiding_none_is_the_free_inertial_page():
     assert _snapshot(at) == fresh
 
 
+@pytest.mark.slow  # a long page run: the default run keeps a faster test of the same path
 def test_every_example_aiding_runs():
     """Each example aiding file of the repository on a case it suits: no error, the
     design and ratio rows present.  The ZUPT alignment needs a start at rest."""
@@ -229,6 +232,7 @@ async def _aided_screenshot(ws_url: str, example: str, out: Path, timeout_s: flo
 
 
 @needs_chromium
+@pytest.mark.slow  # a long page run: the default run keeps a faster test of the same path
 def test_the_served_page_with_aiding_renders(tmp_path):
     """A real browser chooses the GNSS outage example with mouse clicks: the aided page is
     shown (the unmodelled terms line, the design and ratio rows, the true vs design figure),

@@ -99,6 +99,7 @@ def test_edited_gyro_bias_x_gives_the_librarys_budget(tmp_path):
     assert at.get("download_button"), "no download button"
 
 
+@pytest.mark.slow  # a long page run: the default run keeps a faster test of the same path
 def test_an_absent_stochastic_term_can_be_added():
     at = _page()
     at.number_input(key="edit-gyro-arw-z").set_value(0.05).run()

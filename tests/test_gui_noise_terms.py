@@ -137,6 +137,7 @@ def test_catalogue_multi_term_sensor_budget_rows():
         assert table.loc[name, "horiz_m"] == pytest.approx(sig.horiz_m.iloc[-1], rel=RTOL)
 
 
+@pytest.mark.slow  # a long page run: the default run keeps a faster test of the same path
 def test_uploaded_multi_term_sensor_budget_rows(tmp_path):
     """An uploaded file with two gyro and one accel Gauss-Markov terms, an ARW in deg/h/sqrt(Hz)
     and a bias instability table: one budget row each, the library's values."""
@@ -168,6 +169,7 @@ def test_uploaded_multi_term_sensor_budget_rows(tmp_path):
     assert stochastic <= set(at.tabs[0].dataframe[0].value.index)
 
 
+@pytest.mark.slow  # a long page run: the default run keeps a faster test of the same path
 def test_typed_multi_term_sensor_path(tmp_path):
     """The same file by its typed path: the same budget as uploaded."""
     f = tmp_path / "multi.toml"

@@ -45,7 +45,8 @@ from covana.aided.engine import _propagate
 from covana.errors import CovanaValueError
 from covana.lincov.error_model import BARO_STATE, INS_STATES
 from covana.lincov.propagate import (QUANTITIES, Analysis, _check_sources, _model_grid, check_model_step,
-                                     default_model_step, is_stationary, output_map)
+                                     default_baro, default_model_step, is_stationary, output_map,
+                                     output_times)
 from covana.nav.earth import WGS84, Ellipsoid
 from covana.sensors.sources import NoiseSource, SourceSet
 
@@ -144,17 +145,8 @@ def analyse_aided(path, sensor, aiding, *, times_s=None, dt_s: float | None = No
                         include_zero=True)
     _check_sources(assumed)
     T = float(path.duration_s)
-    if times_s is not None:
-        times_s = np.unique(np.asarray(times_s, dtype=float).ravel())
-        if times_s.size == 0:
-            raise CovanaValueError("times_s: expected at least one output time")
-        if times_s[0] < 0 or times_s[-1] > T * (1 + 1e-12):
-            raise CovanaValueError(f"times_s: expected times within the trajectory's 0..{T:g} s, "
-                                   f"found {times_s[0]:g}..{times_s[-1]:g} s")
-    if baro == "default":
-        from covana.nav.strapdown import BaroLoop
-
-        baro = BaroLoop.at_path_start(path, 100.0, earth=earth)
+    times_s = output_times(times_s, T)
+    baro = default_baro(baro, path, earth=earth)
     moving = not is_stationary(path)
     name = "dt_s"
     if dt_s is None:

@@ -508,6 +508,31 @@ def _power(Phi, D, m: int, step):
     return A, b
 
 
+def output_times(times_s, duration_s: float):
+    """Sorted unique output times within the trajectory (None stays None: every step).
+
+    Raises CovanaValueError naming ``times_s`` when empty or outside 0..duration_s."""
+    if times_s is None:
+        return None
+    T = float(duration_s)
+    times_s = np.unique(np.asarray(times_s, dtype=float).ravel())
+    if times_s.size == 0:
+        raise CovanaValueError("times_s: expected at least one output time")
+    if times_s[0] < 0 or times_s[-1] > T * (1 + 1e-12):
+        raise CovanaValueError(f"times_s: expected times within the trajectory's 0..{T:g} s, "
+                               f"found {times_s[0]:g}..{times_s[-1]:g} s")
+    return times_s
+
+
+def default_baro(baro, path, *, earth: Ellipsoid = WGS84):
+    """``"default"``: the third-order baro loop with a 100 s triple pole at the path's start."""
+    if isinstance(baro, str) and baro == "default":
+        from covana.nav.strapdown import BaroLoop
+
+        return BaroLoop.at_path_start(path, 100.0, earth=earth)
+    return baro
+
+
 def analyse(path, sensor, *, times_s=None, dt_s: float | None = None, baro="default",
             earth: Ellipsoid = WGS84, include_zero: bool = True, progress=None) -> Analysis:
     """Propagate every error source of a sensor along a reference path, in one pass.
@@ -541,18 +566,8 @@ def analyse(path, sensor, *, times_s=None, dt_s: float | None = None, baro="defa
     sources = sensor if isinstance(sensor, SourceSet) else SourceSet(sensor, include_zero=include_zero)
     _check_sources(sources)
     T = float(path.duration_s)
-    if times_s is not None:
-        times_s = np.unique(np.asarray(times_s, dtype=float).ravel())
-        if times_s.size == 0:
-            raise CovanaValueError("times_s: expected at least one output time")
-        if times_s[0] < 0 or times_s[-1] > T * (1 + 1e-12):
-            raise CovanaValueError(
-                f"times_s: expected times within the trajectory's 0..{T:g} s, "
-                f"found {times_s[0]:g}..{times_s[-1]:g} s")
-    if baro == "default":
-        from covana.nav.strapdown import BaroLoop
-
-        baro = BaroLoop.at_path_start(path, 100.0, earth=earth)
+    times_s = output_times(times_s, T)
+    baro = default_baro(baro, path, earth=earth)
     moving = not is_stationary(path)
     name = "dt_s"
     if dt_s is None:
