@@ -304,6 +304,9 @@ def test_dask_campaign_survives_a_killed_worker():
         # the scheduler's record of the task it was running: lost with the worker, run again
         story = [s[1:3] for s in cluster.scheduler.story(lost[0])]
         assert ("processing", "released") in story, story
-        assert [t for t in story if t[1] == "processing"][1:] and story[-1] == ("processing", "memory"), story
+        # run again: a second transition to processing, then memory (the key may be forgotten
+        # afterwards, once the campaign has its result: a fast campaign releases it first)
+        runs = [i for i, t in enumerate(story) if t[1] == "processing"]
+        assert len(runs) >= 2 and ("processing", "memory") in story[runs[1]:], story
     assert "error" not in out, out.get("error")
     assert same(out["result"], undisturbed)
