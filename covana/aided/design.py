@@ -257,7 +257,8 @@ class FilterDesign:
         Phi_f = [[Phi, B], [0, alpha]] with B the estimated constants' input Psi <G b>
         and the estimated noise terms' Gamma, and Qd_f from the structured white and
         shaped noise terms (:mod:`covana.lincov.shaping`); equal to :meth:`step_model`
-        to 2e-15 relative on the paper's flight (checked by hand when written; no test holds it).
+        and to scipy's expm of the Van Loan block to round-off, for every kind of filter
+        state (tests/test_design_step_models.py).
 
         ``Phi`` and ``Psi`` (K, n, n) are the truth's step transition and its integral.
         """
