@@ -34,7 +34,7 @@ from covana.lincov.discretize import van_loan
 from covana.nav.earth import WGS84, Ellipsoid
 from covana.lincov.error_model import error_model, specific_force_n
 from covana.errors import CovanaValueError
-from covana.lincov.propagate import QUANTITIES, analyse, is_stationary, output_map
+from covana.lincov.propagate import QUANTITIES, analyse, default_baro, is_stationary, output_map
 from covana.lincov.recursion import affine_recursion
 
 #: |mean| / sigma above which a quantity is flagged (the RMS is then 4.4 % above sigma).
@@ -62,10 +62,15 @@ class LinearityCheck:
     threshold: float
 
     @property
+    def quantities(self) -> list:
+        """The quantities compared (the columns after ``time_s``)."""
+        return [c for c in self.ratio.columns if c != "time_s"]
+
+    @property
     def flagged(self):
         """(quantity, time_s, ratio) where the ratio exceeds the threshold, largest first."""
         out = []
-        for q in QUANTITIES:
+        for q in self.quantities:
             r = self.ratio[q].to_numpy()
             for t, v in zip(self.ratio.time_s, r):
                 if np.isfinite(v) and v > self.threshold:
@@ -79,7 +84,7 @@ class LinearityCheck:
     def summary(self) -> str:
         """One line: the worst quantity, or that none exceeds the threshold."""
         if self.passed:
-            worst = np.nanmax(self.ratio[list(QUANTITIES)].to_numpy())
+            worst = np.nanmax(self.ratio[self.quantities].to_numpy())
             return (f"linear model adequate: second-order tilt means stay below {self.threshold:g} sigma "
                     f"(largest {worst:.2g} sigma)")
         q, t, r = self.flagged[0]
@@ -110,26 +115,15 @@ def check_linearity(path, sensor, *, times_s, dt_s: float | None = None, baro="d
     -------
     LinearityCheck
     """
-    import pandas as pd
-
-    if not (np.isfinite(threshold) and threshold > 0):
-        raise CovanaValueError(f"threshold: expected a positive ratio, found {threshold!r}")
+    threshold = check_threshold(threshold)
     T = float(path.duration_s)
-    if step_s is None:
-        step_s = 10.0 if is_stationary(path) else 1.0
-    if not (np.isfinite(step_s) and step_s > 0):
-        raise CovanaValueError(f"step_s: expected a positive step in s, found {step_s!r}")
+    step_s = forcing_step(path, step_s)
     times = np.unique(np.asarray(times_s, dtype=float).ravel())
-    grid = np.union1d(np.linspace(0.0, T, max(2, int(np.ceil(T / step_s)) + 1)), times)
-    if baro == "default":
-        from covana.nav.strapdown import BaroLoop
-
-        baro = BaroLoop.at_path_start(path, 100.0, earth=earth)
+    grid = forcing_grid(T, step_s, times)
+    baro = default_baro(baro, path, earth=earth)
     a = analyse(path, sensor, times_s=grid, dt_s=dt_s, baro=baro, earth=earth, progress=progress)
     grid = a.time_s  # (times closer than 1 us are merged)
-    P_phi = a.covariance()[:, 0:3, 0:3]
-    f_n = specific_force_n(a.reference, earth=earth)
-    b = 0.5 * (np.einsum("tij,tj->ti", P_phi, f_n) - np.trace(P_phi, axis1=1, axis2=2)[:, None] * f_n)
+    b = tilt_forcing(a.covariance()[:, 0:3, 0:3], specific_force_n(a.reference, earth=earth))
     # propagate m-dot = F m + [0; b; 0] on the grid: F at each step's midpoint, b averaged
     mid = path.evaluate(0.5 * (grid[:-1] + grid[1:]))
     F = error_model(mid, earth=earth, baro=baro).F
@@ -145,11 +139,55 @@ def check_linearity(path, sensor, *, times_s, dt_s: float | None = None, baro="d
     m = np.zeros((len(at), n, 1))  # m(0) = 0 stays for an output at t = 0
     affine_recursion(d.Phi, d.Gamma, u, np.arange(3, 6), np.zeros((n, 1)), record, m)
     H = output_map(a.reference, n, earth=earth)[at]
-    mean = pd.DataFrame(np.einsum("tqn,tn->tq", H, m[:, :, 0]), columns=list(QUANTITIES))
-    mean.insert(0, "time_s", grid[at])
-    sigma = a.sigma().iloc[at].reset_index(drop=True)
+    return compare_means(np.einsum("tqn,tn->tq", H, m[:, :, 0]), list(QUANTITIES), grid[at],
+                         a.sigma().iloc[at], threshold)
+
+
+def check_threshold(threshold) -> float:
+    """The flagging threshold as a float; CovanaValueError unless finite and positive."""
+    try:
+        ok = bool(np.isfinite(threshold) and threshold > 0)
+    except TypeError:
+        ok = False
+    if not ok:
+        raise CovanaValueError(f"threshold: expected a positive ratio, found {threshold!r}")
+    return float(threshold)
+
+
+def forcing_step(path, step_s) -> float:
+    """The step of the forcing's samples: ``step_s`` checked, default 1 s moving, 10 s at rest."""
+    if step_s is None:
+        step_s = 10.0 if is_stationary(path) else 1.0
+    if not (np.isfinite(step_s) and step_s > 0):
+        raise CovanaValueError(f"step_s: expected a positive step in s, found {step_s!r}")
+    return float(step_s)
+
+
+def forcing_grid(duration_s: float, step_s: float, times) -> np.ndarray:
+    """The uniform samples of 0..duration_s at about ``step_s``, with ``times``."""
+    T = float(duration_s)
+    return np.union1d(np.linspace(0.0, T, max(2, int(np.ceil(T / step_s)) + 1)), times)
+
+
+def tilt_forcing(P_phi, f_n) -> np.ndarray:
+    """The mean second-order tilt input b = 1/2 (P_phi - tr(P_phi) I) f_n, (T, 3), of the
+    attitude-error covariances ``P_phi`` (T, 3, 3) and the specific forces ``f_n`` (T, 3)."""
+    return 0.5 * (np.einsum("tij,tj->ti", P_phi, f_n) - np.trace(P_phi, axis1=1, axis2=2)[:, None] * f_n)
+
+
+def compare_means(mean, quantities, time_s, sigma, threshold: float) -> LinearityCheck:
+    """The :class:`LinearityCheck` of the means ``mean`` (T, Q) of ``quantities`` at ``time_s``
+    against the 1-sigma table ``sigma`` (its rows at those times, with those columns);
+    a quantity whose sigma is 0 has ratio 0."""
+    import pandas as pd
+
+    quantities = list(quantities)
+    mean = pd.DataFrame(np.asarray(mean, dtype=float), columns=quantities)
+    mean.insert(0, "time_s", np.asarray(time_s, dtype=float))
+    sigma = sigma.reset_index(drop=True)
+    s = sigma[quantities].to_numpy()
     with np.errstate(divide="ignore", invalid="ignore"):
-        r = np.abs(mean[list(QUANTITIES)].to_numpy()) / sigma[list(QUANTITIES)].to_numpy()
-    ratio = pd.DataFrame(np.where(sigma[list(QUANTITIES)].to_numpy() > 0, r, 0.0), columns=list(QUANTITIES))
-    ratio.insert(0, "time_s", grid[at])
+        r = np.abs(mean[quantities].to_numpy()) / s
+    ratio = pd.DataFrame(np.where(s > 0, r, 0.0), columns=quantities)
+    ratio.insert(0, "time_s", mean.time_s.to_numpy())
     return LinearityCheck(mean=mean, sigma=sigma, ratio=ratio, threshold=float(threshold))
