@@ -189,6 +189,12 @@ class FilterDesign:
         self.unmodelled = tuple(s.source for s in assumed.noise if s.model != "white"
                                 and s.source not in estimated_noise)
 
+    @property
+    def process_noise(self) -> bool:
+        """Whether the design has process noise (assumed white terms, or an estimated
+        random-walk or Gauss-Markov term); a filter of random constants alone has none."""
+        return bool(self.white) or any(t.kind != "constant" for t in self.terms)
+
     # -- initial covariance ----------------------------------------------------------
     def initial_covariance(self, lat_rad, h_m, C_nb, euler_rad, *, earth) -> np.ndarray:
         """The filter's P(0): the assumed initial errors and the estimated terms' prior."""
@@ -252,7 +258,7 @@ class FilterDesign:
         d = van_loan(Ff, dt, Qc=Qc)
         return d.Phi, 0.5 * (d.Qd + np.swapaxes(d.Qd, 1, 2))
 
-    def structured_step_model(self, F, Phi, Psi, GB, Gm, dt):
+    def structured_step_model(self, F, Phi, Psi, GB, Gm, dt, inputs=None):
         """:meth:`step_model` from the truth's step terms, without Van Loan exponentials:
         Phi_f = [[Phi, B], [0, alpha]] with B the estimated constants' input Psi <G b>
         and the estimated noise terms' Gamma, and Qd_f from the structured white and
@@ -260,7 +266,8 @@ class FilterDesign:
         and to scipy's expm of the Van Loan block to round-off, for every kind of filter
         state (tests/test_design_step_models.py).
 
-        ``Phi`` and ``Psi`` (K, n, n) are the truth's step transition and its integral.
+        ``Phi`` and ``Psi`` (K, n, n) are the truth's step transition and its integral;
+        ``inputs`` (K, n, P), when given, is Psi <G b> of every parameter already formed.
         """
         from covana.lincov.shaping import shaped_noise_terms, white_noise_qd
 
@@ -273,7 +280,8 @@ class FilterDesign:
         for t in self.terms:
             r = list(t.rows)
             if t.kind == "constant":
-                Phif[:, :nn, r] = Psi @ GB[:, :, list(t.params)]
+                Phif[:, :nn, r] = (Psi @ GB[:, :, list(t.params)] if inputs is None
+                                   else inputs[:, :, list(t.params)])
                 Phif[:, r, r] = 1.0
                 continue
             beta = 1.0 / t.tau_s if t.model == "gauss-markov" else 0.0
@@ -285,6 +293,8 @@ class FilterDesign:
             Qf[:, :nn, r] = st.Qxe
             Qf[:, r, :nn] = np.swapaxes(st.Qxe, 1, 2)
             Qf[:, r, r] = st.Qee
+        if not self.process_noise:
+            return Phif, Qf  # zero
         return Phif, 0.5 * (Qf + np.swapaxes(Qf, 1, 2))
 
     def quantities(self):

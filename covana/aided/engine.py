@@ -84,29 +84,44 @@ def _source_steps(noise, ms, F, Gm, dt, n: int):
 
 
 class _Composite:
-    """The composed maps of the intervals of one chunk (index 0 may continue a carried one)."""
+    """The composed maps of the intervals of one chunk (index 0 may continue a carried one).
+
+    The truth's transition is held as Phi and, per joint source, its shaping states'
+    Gamma and alpha; the design's as Phi (the same nav block: the design's F is the
+    truth's) with its filter states' input B and diagonal D, its noise only once a
+    step has any (a filter without process noise, such as one that estimates
+    constants only, has none to compose)."""
 
     def __init__(self, n_seg, n, nf, P, Jt):
-        na = n + R_MAX
+        na, m = n + R_MAX, nf - n
         self.Phi = np.broadcast_to(np.eye(n), (n_seg, n, n)).copy()
         self.U = np.zeros((n_seg, n, P))
         self.Gam = np.zeros((n_seg, Jt, n, R_MAX))
         self.alp = np.ones((n_seg, Jt, R_MAX))
         self.Qx = np.zeros((n_seg, Jt, na, na))
-        self.Phif = np.broadcast_to(np.eye(nf), (n_seg, nf, nf)).copy()
+        self.B = np.zeros((n_seg, n, m))
+        self.D = np.ones((n_seg, m))
         self.Qf = np.zeros((n_seg, nf, nf))
+        #: the design's interval noise is still zero (a filter without process noise)
+        self.qf_zero = True
+
+    _FIELDS = ("Phi", "U", "Gam", "alp", "Qx", "B", "D", "Qf", "qf_zero")
 
     def take(self, q: int) -> dict:
-        return {k: getattr(self, k)[q].copy() for k in ("Phi", "U", "Gam", "alp", "Qx", "Phif", "Qf")}
+        return {k: getattr(self, k)[q].copy() if k != "qf_zero" else self.qf_zero for k in self._FIELDS}
 
     def put(self, q: int, carry: dict) -> None:
         for k, v in carry.items():
-            getattr(self, k)[q] = v
+            if k == "qf_zero":
+                self.qf_zero = self.qf_zero and v
+            else:
+                getattr(self, k)[q] = v
 
-    def apply(self, sg, Phi, U, Gam, alp, Qa, Phif, Qf, n, active):
+    def apply(self, sg, Phi, U, Gam, alp, Qa, Bf, Df, Qf, n, active, qf_zero):
         """Compose one step (its arrays) after the intervals ``sg`` so far; the noise of the
         joint sources ``active`` only (a slice: the others have none, an aid's white noise),
-        through the step's augmented transition [[Phi, Gamma], [0, alpha]]."""
+        through the step's augmented transition [[Phi, Gamma], [0, alpha]]; the design's
+        through [[Phi, Bf], [0, Df]] (``qf_zero``: the step adds no design noise)."""
         k = len(sg)
         if sg[-1] - sg[0] + 1 == k:  # consecutive intervals (the usual case): views, not copies
             sg = slice(int(sg[0]), int(sg[-1]) + 1)
@@ -124,12 +139,20 @@ class _Composite:
                 Qx = self.Qx[sg]
                 Qx[:, active] = Pa @ Qx[:, active] @ np.swapaxes(Pa, 2, 3) + Qa[:, active]
                 self.Qx[sg] = Qx
+        if not (self.qf_zero and qf_zero):
+            m = np.arange(n, Phif_n := n + Df.shape[1])
+            Phif = np.zeros((k, Phif_n, Phif_n))
+            Phif[:, :n, :n] = Phi
+            Phif[:, :n, n:] = Bf
+            Phif[:, m, m] = Df
+            self.Qf[sg] = Phif @ self.Qf[sg] @ np.swapaxes(Phif, 1, 2) + Qf
+            self.qf_zero = False
         self.Gam[sg] = Phi[:, None] @ self.Gam[sg] + Gam * self.alp[sg][:, :, None, :]
         self.alp[sg] = self.alp[sg] * alp
+        self.B[sg] = Phi @ self.B[sg] + Bf * self.D[sg][:, None, :]
+        self.D[sg] = self.D[sg] * Df
         self.Phi[sg] = Phi @ self.Phi[sg]
         self.U[sg] = Phi @ self.U[sg] + U
-        self.Phif[sg] = Phif @ self.Phif[sg]
-        self.Qf[sg] = Phif @ self.Qf[sg] @ np.swapaxes(Phif, 1, 2) + Qf
 
     def augmented(self, n):
         """The truth's interval transition of every joint source, (n_seg, Jt, na, na)."""
@@ -140,6 +163,16 @@ class _Composite:
         r = np.arange(R_MAX)
         Pa[:, :, n + r, n + r] = self.alp
         return Pa
+
+    def design(self, n):
+        """The design's interval transition Phi_f, (n_seg, nf, nf)."""
+        n_seg, m = self.D.shape
+        Phif = np.zeros((n_seg, n + m, n + m))
+        Phif[:, :n, :n] = self.Phi
+        Phif[:, :n, n:] = self.B
+        r = n + np.arange(m)
+        Phif[:, r, r] = self.D
+        return Phif
 
 
 def _measurement_maps(ms, J: int, Jt: int, n: int):
@@ -245,12 +278,13 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
         d = van_loan(F, dt, B=np.broadcast_to(np.eye(n), F.shape), threads=1)
         Phi, Psi = d.Phi, d.Gamma
         U = Psi @ GB
+        Phif, Qf = design.structured_step_model(F, Phi, Psi, GB, Gm, dt, inputs=U)
         U[:, :, est_const] = 0.0  # the design carries the same input: no error enters
         Gam, alp, Qa = _source_steps(noise, ms, F, Gm, dt, n)
-        Phif, Qf = design.structured_step_model(F, Phi, Psi, GB, Gm, dt)
-        return Phi, U, Gam, alp, Qa, Phif, Qf
+        m = np.arange(n, nf)
+        return Phi, U, Gam, alp, Qa, Phif[:, :n, n:], Phif[:, m, m], Qf, not design.process_noise
 
-    def _chunk(c0, c1, Phi, U, Gam, alp, Qa, Phif, Qf):
+    def _chunk(c0, c1, Phi, U, Gam, alp, Qa, Bf, Df, Qf, qf_zero):
         """Compose the chunk's intervals and run its events (the main thread)."""
         nonlocal carry, carry_seg
         # intervals: step s ends at grid s + 1 and belongs to the interval closed by event ev[q] >= s + 1
@@ -267,7 +301,8 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             comp.put(0, carry)
         for l in range(int(loc.max()) + 1):
             idx = np.flatnonzero(loc == l)
-            comp.apply(local[idx], Phi[idx], U[idx], Gam[idx], alp[idx], Qa[idx], Phif[idx], Qf[idx], n, active)
+            comp.apply(local[idx], Phi[idx], U[idx], Gam[idx], alp[idx], Qa[idx], Bf[idx], Df[idx], Qf[idx], n,
+                       active, qf_zero)
         complete = ev[q0:q0 + n_seg] <= c1
         nc = int(complete.sum())
         if nc < n_seg:
@@ -276,7 +311,7 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             carry, carry_seg = None, -1
         if nc:
             Pa = comp.augmented(n)[:nc]
-            Phif_i, Qx = comp.Phif[:nc], comp.Qx[:nc]
+            Phif_i, Qx = comp.design(n)[:nc], comp.Qx[:nc]
             D = M[None] @ Pa - Phif_i[:, None] @ M[None]  # (nc, Jt, nf, na)
             QMt = Qx @ Mt[None]
             MQMt = M[None] @ QMt
@@ -304,10 +339,10 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
     try:
         ahead = [pool.submit(model, *c) for c in chunks[:_AHEAD]]
         for k, (c0, c1) in enumerate(chunks):
-            Phi, U, Gam, alp, Qa, Phif, Qf = ahead.pop(0).result()
+            terms = ahead.pop(0).result()
             if k + _AHEAD < len(chunks):
                 ahead.append(pool.submit(model, *chunks[k + _AHEAD]))
-            _chunk(c0, c1, Phi, U, Gam, alp, Qa, Phif, Qf)
+            _chunk(c0, c1, *terms)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
     return S_out, P_out, Pd_out
