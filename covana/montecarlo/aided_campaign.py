@@ -124,8 +124,22 @@ def _errors_now(state, path, t: float):
     return np.stack([e[q][0] for q in QUANTITIES], axis=-1)
 
 
-def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes) -> list:
+def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes, *, recorder=None) -> list:
     """Simulate several chunks of aided runs, navigated and filtered together.
+
+    Parameters
+    ----------
+    ac : AidedCampaign
+    seed_seqs : list of SeedSequence
+        One per chunk (chunk i draws from its own, as in the free-inertial campaign).
+    sizes : list of int
+        Runs per chunk.
+    recorder : callable, optional
+        Called at every output time, after the update there, as
+        ``recorder(slot, k, state, ekf, terms)``: the output index, the IMU sample
+        index, the navigator's corrected state (all runs of the batch), the
+        :class:`~covana.montecarlo.ekf.AidedEkf` and, per estimated sensor-term
+        quantity, the pair (true value, estimate) (N,) each, in the quantity's unit.
 
     Returns
     -------
@@ -211,13 +225,18 @@ def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes) -> list:
             e = _errors_now(state, path, t)
             for qi, q in enumerate(QUANTITIES):
                 rec[q][s] = e[:, qi]
+            terms = {}
             for q, row, scale in extra:
                 if row in col:
                     ci = col[row]
-                    rec[q][s] = (values_iz[:, ekf.params[ci]] - ekf.comp[:, ci]) * scale
+                    true, est = values_iz[:, ekf.params[ci]], ekf.comp[:, ci]
                 else:
                     ci, j, ax = noise_col[row]
-                    rec[q][s] = (keep[j][k][:, ax] - ekf.noise_comp[:, ci]) * scale
+                    true, est = keep[j][k][:, ax], ekf.noise_comp[:, ci]
+                rec[q][s] = (true - est) * scale
+                terms[q] = (true * scale, est * scale)
+            if recorder is not None:
+                recorder(s, k, state, ekf, terms)
         return state
 
     state = at(0, state)
@@ -252,10 +271,45 @@ def _earth():
     return WGS84
 
 
+def aided_case(scenario, sensor, aiding, times_s, *, rate_hz: float, dt_filter_s: float | None,
+               baro_tau_s: float | None, duration_s: float | None):
+    """The aided campaign of a case, checked before anything per sample is allocated.
+
+    Returns
+    -------
+    ac : AidedCampaign
+    grid : the free-inertial campaign's grid (path, sources, IMU steps, output samples)
+    design : FilterDesign
+    plan : list of ndarray
+        Per measurement, its IMU sample indices up to the last output time.
+
+    Raises
+    ------
+    CovanaValueError
+        A bad filter step, output times off the IMU grid, a filter or a measurement
+        the Monte Carlo cannot simulate.
+    """
+    from covana.aided.aiding import load_aiding
+
+    aiding = load_aiding(aiding)
+    if dt_filter_s is None:
+        dt_filter_s = min(DEFAULT_FILTER_STEP_S, 1.0 / aiding.max_rate_hz) if aiding.max_rate_hz > 0 \
+            else DEFAULT_FILTER_STEP_S
+    if not (np.isfinite(dt_filter_s) and dt_filter_s > 0):
+        raise CovanaValueError(f"dt_filter_s: expected a step > 0 s, found {dt_filter_s!r}")
+    c = Campaign(scenario, sensor, tuple(np.atleast_1d(times_s)), rate_hz=rate_hz, baro_tau_s=baro_tau_s,
+                 duration_s=duration_s)
+    g = _cp._grid(c)
+    _cp._check_on_grid(c, g)
+    ac = AidedCampaign(c, aiding, float(dt_filter_s))
+    _, design, _ = _design(ac, g.path)  # refuse a bad filter before any worker starts
+    return ac, g, design, _measurement_plan(ac, g.path, int(g.steps), rate_hz)
+
+
 def run_aided_campaign(scenario, sensor, aiding, times_s, runs: int, *, seed: int = 0, rate_hz: float = 50.0,
                        workers: int | None = None, dt_filter_s: float | None = None,
                        baro_tau_s: float | None = 100.0, duration_s: float | None = None,
-                       progress=None, scheduler=None) -> MonteCarloResult:
+                       progress=None, scheduler=None, checkpoint=None) -> MonteCarloResult:
     """Run a Monte Carlo campaign of the aided navigator (the EKF in the loop).
 
     Parameters
@@ -287,66 +341,56 @@ def run_aided_campaign(scenario, sensor, aiding, times_s, runs: int, *, seed: in
     duration_s : float, optional
         Truncate or extend the scenario (as :class:`Campaign`); the measurement
         schedules are those of the path of this duration.
-    progress : callable, optional
-        ``progress(runs_done, runs)``.
+    progress : bool or callable, optional
+        True shows a progress bar; a callable is called as ``progress(runs_done, runs)``.
     scheduler : str or distributed.Client, optional
         A Dask scheduler: the chunks run as its tasks (deterministic keys, one retry),
         with the same seeds as on local processes, hence the same numbers.
+    checkpoint : path-like, optional
+        Folder where every finished chunk is saved (:mod:`covana.montecarlo.checkpoint`);
+        run again with the same folder, only the missing chunks run and the numbers are
+        those of an uninterrupted campaign.  Its manifest is that of the free-inertial
+        campaign plus the aiding (canonical, parsed), the filter step and the
+        quantities, under the aided format tag: a folder of another aiding, filter
+        step or case, or of a free-inertial campaign, is refused naming the first
+        setting that differs.
 
     Returns
     -------
     MonteCarloResult
         ``errors`` holds QUANTITIES and the estimated sensor terms' quantities;
         ``campaign`` is the free-inertial :class:`Campaign` of the same case;
-        ``info["aiding"]`` the Aiding, ``info["dt_filter_s"]``, ``info["updates"]``.
+        ``info["aiding"]`` the Aiding, ``info["dt_filter_s"]``, ``info["updates"]``,
+        ``info["chunks_run"]``, ``info["chunks_loaded"]`` and, with a checkpoint,
+        ``info["damaged"]`` (chunk files found damaged and run again).
     """
-    from covana.aided.aiding import load_aiding
-
     _cp._check_int("runs", runs, 2, "at least 2 runs")
     _cp._check_int("seed", seed, 0, "a non-negative integer")
     if workers is not None:
         _cp._check_int("workers", workers, 1, "a positive number of processes")
-    aiding = load_aiding(aiding)
-    if dt_filter_s is None:
-        dt_filter_s = min(DEFAULT_FILTER_STEP_S, 1.0 / aiding.max_rate_hz) if aiding.max_rate_hz > 0 \
-            else DEFAULT_FILTER_STEP_S
-    if not (np.isfinite(dt_filter_s) and dt_filter_s > 0):
-        raise CovanaValueError(f"dt_filter_s: expected a step > 0 s, found {dt_filter_s!r}")
-    c = Campaign(scenario, sensor, tuple(np.atleast_1d(times_s)), rate_hz=rate_hz, baro_tau_s=baro_tau_s,
-                 duration_s=duration_s)
-    g = _cp._grid(c)
-    _cp._check_on_grid(c, g)
-    ac = AidedCampaign(c, aiding, float(dt_filter_s))
-    _design(ac, g.path)  # refuse a bad filter before any worker starts
-    plan = _measurement_plan(ac, g.path, int(g.steps), rate_hz)
+    if progress is not None:
+        _cp._check_progress(progress)
+    ac, g, design, plan = aided_case(scenario, sensor, aiding, times_s, rate_hz=rate_hz, dt_filter_s=dt_filter_s,
+                                     baro_tau_s=baro_tau_s, duration_s=duration_s)
+    c, aiding, dt_filter_s = ac.campaign, ac.aiding, ac.dt_filter_s
+    names = list(QUANTITIES) + [q for q, _, _ in design.quantities()]
     n_runs = int(runs)
     sizes = _cp._chunks(n_runs)
-    seeds = np.random.SeedSequence(seed).spawn(len(sizes))
     nw = min(len(sizes), workers or os.cpu_count() or 1)
-    results = [None] * len(sizes)
-    done = [0]
+    store_ck = None
+    if checkpoint is not None:
+        from covana.montecarlo.checkpoint import Checkpoint, aided_manifest
 
-    def args(group):
-        return ac, [seeds[i] for i in group], [sizes[i] for i in group]
-
-    def store(group, out):
-        for i, r in zip(group, out):
-            results[i] = r
-        done[0] += sum(sizes[i] for i in group)
-        if callable(progress):
-            progress(done[0], n_runs)
-
-    if scheduler is not None:
-        _cp._run_dask(c, n_runs, args, store, range(len(sizes)), scheduler, seed=seed, max_memory_gb=None,
-                      runner=run_aided_chunks)
-        nw = "dask"
-    else:
-        _cp._run_local(args, store, _cp._groups(range(len(sizes)), nw), nw, runner=run_aided_chunks)
-    names = [q for q in results[0] if q not in ("time_s", "updates")]
+        store_ck = Checkpoint(checkpoint, aided_manifest(c, g.sources, aiding, design, dt_filter_s, seed, CHUNK_RUNS,
+                                                         names), quantities=names, counts=("updates",))
+    results, done, _ = _cp._run_stored(ac, c, sizes, seed, workers=nw, checkpoint=store_ck, progress=progress,
+                                       scheduler=scheduler, runner=run_aided_chunks)
     errors = {q: np.concatenate([r[q] for r in results], axis=1) for q in names}
-    info = {"chunks": len(sizes), "chunk_runs": CHUNK_RUNS, "aiding": aiding, "dt_filter_s": float(dt_filter_s),
-            "updates": int(results[0]["updates"]), "measurements": int(sum(len(k) for k in plan)),
-            "workers": nw}
+    info = {"chunks": len(sizes), "chunk_runs": CHUNK_RUNS, **done, "aiding": aiding,
+            "dt_filter_s": float(dt_filter_s), "updates": int(results[0]["updates"]),
+            "measurements": int(sum(len(k) for k in plan)), "workers": "dask" if scheduler is not None else nw}
+    if store_ck is not None:
+        info["damaged"] = list(store_ck.damaged)
     return MonteCarloResult(time_s=np.asarray(c.times_s), errors=errors, seed=seed, campaign=c, info=info)
 
 
@@ -379,4 +423,4 @@ def validate_aided(result: MonteCarloResult, analysis=None, *, design: bool = Fa
     return compare(result, a, confidence=DEFAULT_CONFIDENCE if confidence is None else confidence)
 
 
-__all__ = ["AidedCampaign", "aided_analysis", "run_aided_campaign", "run_aided_chunks", "validate_aided"]
+__all__ = ["AidedCampaign", "aided_analysis", "aided_case", "run_aided_campaign", "run_aided_chunks", "validate_aided"]

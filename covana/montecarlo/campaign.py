@@ -408,6 +408,11 @@ def _check_int(name, value, low, what):
         raise CovanaValueError(f"{name}: expected {what}, found {value}")
 
 
+def _check_progress(progress):
+    if not isinstance(progress, (bool, np.bool_)) and not callable(progress):
+        raise CovanaTypeError(f"progress: expected a bool or a callable(done, total), found {progress!r}")
+
+
 def run_campaign(campaign: Campaign, n_runs: int, *, seed: int = 0, workers: int | None = None,
                  scheduler=None, progress=False, checkpoint=None, max_memory_gb: float | None = None,
                  force: bool = False) -> MonteCarloResult:
@@ -451,8 +456,8 @@ def run_campaign(campaign: Campaign, n_runs: int, *, seed: int = 0, workers: int
     _check_int("seed", seed, 0, "a non-negative integer")
     if workers is not None:
         _check_int("workers", workers, 1, "a positive number of processes")
-    if progress is not None and not isinstance(progress, (bool, np.bool_)) and not callable(progress):
-        raise CovanaTypeError(f"progress: expected a bool or a callable(done, total), found {progress!r}")
+    if progress is not None:
+        _check_progress(progress)
     n_runs = int(n_runs)
     g = _grid(campaign)  # validate before any worker starts (nothing per sample yet)
     n_chunks = -(-n_runs // CHUNK_RUNS)
@@ -464,15 +469,45 @@ def run_campaign(campaign: Campaign, n_runs: int, *, seed: int = 0, workers: int
         est = _plan(campaign, n_runs, 1, True, max_memory_gb=max_memory_gb, force=force)
     sizes = _chunks(n_runs)
     _check_on_grid(campaign, g)
-    seeds = np.random.SeedSequence(seed).spawn(len(sizes))
-    results = [None] * len(sizes)
     store_ck = None
     if checkpoint is not None:
         from covana.montecarlo.checkpoint import Checkpoint, manifest
 
         store_ck = Checkpoint(checkpoint, manifest(campaign, g.sources, seed, CHUNK_RUNS))
+    results, done, est_dask = _run_stored(campaign, campaign, sizes, seed, workers=nw,
+                                          per_max=-(-est.batch_runs // CHUNK_RUNS), checkpoint=store_ck,
+                                          progress=progress, scheduler=scheduler, max_memory_gb=max_memory_gb)
+    errors = {q: np.concatenate([r[q] for r in results], axis=1) for q in QUANTITIES}
+    info = {"chunks": len(sizes), "chunk_runs": CHUNK_RUNS, **done,
+            "estimate": est if est_dask is None else est_dask}
+    if store_ck is not None:
+        info["damaged"] = list(store_ck.damaged)
+    return MonteCarloResult(time_s=np.asarray(campaign.times_s), errors=errors, seed=seed, campaign=campaign,
+                            info=info)
+
+
+def _run_stored(what, campaign: Campaign, sizes, seed: int, *, workers: int, per_max: int = BATCH_RUNS // CHUNK_RUNS,
+                checkpoint=None, progress=None, scheduler=None, max_memory_gb=None, runner=None):
+    """Run the chunks of a campaign that ``checkpoint`` does not hold, saving each as it finishes.
+
+    The chunk store of :func:`run_campaign` and of the aided campaign: chunk i of
+    ``sizes`` draws from ``SeedSequence(seed).spawn(len(sizes))[i]`` and runs as
+    ``runner(what, seed_seqs, sizes)`` (default :func:`run_chunks`; ``what`` the
+    :class:`Campaign` or the aided campaign), in groups of at most ``per_max``
+    chunks on ``workers`` local processes or on ``scheduler``; ``campaign`` (the
+    free-inertial one) gives the Dask memory plan.  ``checkpoint`` is a
+    :class:`~covana.montecarlo.checkpoint.Checkpoint` or None; ``progress`` as
+    :func:`run_campaign`.
+
+    Returns the per-chunk results (a list of dict), ``{"chunks_run", "chunks_loaded"}``
+    and the Dask plan (a CampaignEstimate, None when no chunk ran on a scheduler).
+    """
+    n_runs = int(sum(sizes))
+    seeds = np.random.SeedSequence(seed).spawn(len(sizes))
+    results = [None] * len(sizes)
+    if checkpoint is not None:
         for i, n in enumerate(sizes):
-            results[i] = store_ck.load(i, n)
+            results[i] = checkpoint.load(i, n)
     todo = [i for i, r in enumerate(results) if r is None]
     done = [n_runs - sum(sizes[i] for i in todo)]
     bar = None
@@ -482,12 +517,12 @@ def run_campaign(campaign: Campaign, n_runs: int, *, seed: int = 0, workers: int
         bar = tqdm(total=n_runs, initial=done[0], desc="monte carlo", unit="run")
 
     def args(group):
-        return campaign, [seeds[i] for i in group], [sizes[i] for i in group]
+        return what, [seeds[i] for i in group], [sizes[i] for i in group]
 
     def store(group, out):
         for i, r in zip(group, out):
-            if store_ck is not None:
-                store_ck.save(i, r)
+            if checkpoint is not None:
+                checkpoint.save(i, r)
             results[i] = r
         done[0] += sum(sizes[i] for i in group)
         if bar is not None:
@@ -495,23 +530,19 @@ def run_campaign(campaign: Campaign, n_runs: int, *, seed: int = 0, workers: int
         elif callable(progress):
             progress(done[0], n_runs)
 
+    est = None
     try:
         if not todo:
             pass
         elif scheduler is not None:
-            est = _run_dask(campaign, n_runs, args, store, todo, scheduler, seed=seed, max_memory_gb=max_memory_gb)
+            est = _run_dask(campaign, n_runs, args, store, todo, scheduler, seed=seed, max_memory_gb=max_memory_gb,
+                            runner=runner)
         else:
-            _run_local(args, store, _groups(todo, nw, -(-est.batch_runs // CHUNK_RUNS)), nw)
+            _run_local(args, store, _groups(todo, workers, per_max), workers, runner=runner)
     finally:
         if bar is not None:
             bar.close()
-    errors = {q: np.concatenate([r[q] for r in results], axis=1) for q in QUANTITIES}
-    info = {"chunks": len(sizes), "chunk_runs": CHUNK_RUNS, "chunks_run": len(todo),
-            "chunks_loaded": len(sizes) - len(todo), "estimate": est}
-    if store_ck is not None:
-        info["damaged"] = list(store_ck.damaged)
-    return MonteCarloResult(time_s=np.asarray(campaign.times_s), errors=errors, seed=seed, campaign=campaign,
-                            info=info)
+    return results, {"chunks_run": len(todo), "chunks_loaded": len(sizes) - len(todo)}, est
 
 
 def _ignore_sigint():  # worker processes: an interrupt is the parent's to handle
@@ -576,7 +607,7 @@ def _run_dask(campaign, n_runs, args, store, todo, scheduler, *, seed, max_memor
         est = _plan(campaign, n_runs, 1, True, limit=limit, threads=per_worker)
         groups = _groups(todo, threads, -(-est.batch_runs // CHUNK_RUNS))
         runner = run_chunks if runner is None else runner
-        token = tokenize(campaign, seed, CHUNK_RUNS, runner.__name__)
+        token = tokenize(args(todo[:1])[0], seed, CHUNK_RUNS, runner.__name__)  # the campaign (or the aided one)
         futs = [client.submit(runner, *args(g), retries=1,
                               key=f"covana-montecarlo-{g[0]}-{g[-1]}-{tokenize(token, g, args(g)[2])}")
                 for g in groups]
@@ -591,6 +622,23 @@ def _run_dask(campaign, n_runs, args, store, todo, scheduler, *, seed, max_memor
     finally:
         if own:
             client.close()
+
+
+def trajectory_columns(df, prefix: str, traj, *, run: int | None = None) -> None:
+    """Add ``<prefix>_lat_deg``, ``_lon_deg``, ``_h_m``, ``_vn_mps``, ``_ve_mps``, ``_vd_mps``,
+    ``_roll_deg``, ``_pitch_deg``, ``_yaw_deg`` of a trajectory (``lat_rad`` (T,) ...,
+    ``v_n`` and ``euler_rad`` (T, 3); with ``run``, the batch's run of arrays (T, N, ...))
+    to the DataFrame ``df``."""
+    pick = (lambda a: a) if run is None else (lambda a: a[:, run])
+    df[f"{prefix}_lat_deg"] = np.degrees(pick(traj.lat_rad))
+    df[f"{prefix}_lon_deg"] = np.degrees(pick(traj.lon_rad))
+    df[f"{prefix}_h_m"] = pick(traj.h_m)
+    v = pick(traj.v_n)
+    for i, c in enumerate(("vn_mps", "ve_mps", "vd_mps")):
+        df[f"{prefix}_{c}"] = v[:, i]
+    e = np.degrees(pick(traj.euler_rad))
+    for i, c in enumerate(("roll_deg", "pitch_deg", "yaw_deg")):
+        df[f"{prefix}_{c}"] = e[:, i]
 
 
 def simulate(scenario: str, sensor, *, seed: int, rate_hz: float = 100.0, every_s: float = 1.0,
@@ -646,16 +694,8 @@ def simulate(scenario: str, sensor, *, seed: int, rate_hz: float = 100.0, every_
     errs = run_chunk(campaign, np.random.SeedSequence(seed).spawn(1)[0], 1, history=hist)
     nav, ref = hist["nav"], hist["ref"]
     df = pd.DataFrame({"time_s": np.asarray(times)})
-    for prefix, src, pick in (("true", ref, lambda a: a), ("nav", nav, lambda a: a[:, 0])):
-        df[f"{prefix}_lat_deg"] = np.degrees(pick(src.lat_rad))
-        df[f"{prefix}_lon_deg"] = np.degrees(pick(src.lon_rad))
-        df[f"{prefix}_h_m"] = pick(src.h_m)
-        v = pick(src.v_n)
-        for i, c in enumerate(("vn_mps", "ve_mps", "vd_mps")):
-            df[f"{prefix}_{c}"] = v[:, i]
-        e = np.degrees(pick(src.euler_rad))
-        for i, c in enumerate(("roll_deg", "pitch_deg", "yaw_deg")):
-            df[f"{prefix}_{c}"] = e[:, i]
+    trajectory_columns(df, "true", ref)
+    trajectory_columns(df, "nav", nav, run=0)
     for q in QUANTITIES:
         df[q] = errs[q][:, 0]
     return df

@@ -2,8 +2,11 @@
 
 A checkpoint folder holds ``manifest.json``, which identifies the campaign
 (scenario, the sensor's parameter and noise values, output times, IMU rate,
-baro loop, duration, seed, chunk size, covana version), and one
-``chunk-NNNNNN.npz`` per finished chunk (its errors at the output times).  Every
+baro loop, duration, seed, chunk size, covana version; for an aided campaign
+also the aiding in a canonical parsed form, the filter step and the chunk's
+quantities, under another format tag), and one ``chunk-NNNNNN.npz`` per
+finished chunk (its errors at the output times; an aided chunk also its
+estimated sensor terms' errors and its number of updates).  Every
 file is written under a temporary name and renamed into place when complete
 (:func:`covana.io.write_atomic`), so an interrupt or a crash leaves either the
 whole file or none.
@@ -36,10 +39,24 @@ MANIFEST = "manifest.json"
 #: Format tag and version of the manifest.
 FORMAT = "covana-montecarlo-checkpoint"
 FORMAT_VERSION = 1
+#: Format tag of the manifest of an aided (Kalman filter in the loop) campaign: a folder of
+#: one kind is never taken for the other (the first difference is then ``format``).
+AIDED_FORMAT = "covana-montecarlo-aided-checkpoint"
 
 
 def _floats(x) -> list:
     return [float(v) for v in np.ravel(np.asarray(x, dtype=float))]
+
+
+def _sensor(sources) -> dict:
+    """A SourceSet as the Monte Carlo draws it: every parameter's label and 1-sigma, every
+    noise source's channels, model, 1-sigma and time constant (SI)."""
+    return {
+        "name": str(getattr(sources.sensor, "name", "")),
+        "parameters": {p.label: float(s) for p, s in zip(sources.parameters, sources.sigma)},
+        "noise": {n.source: {"channels": [int(c) for c in n.channels], "model": n.model, "sigma": _floats(n.sigma),
+                             "tau_s": None if n.tau_s is None else float(n.tau_s)} for n in sources.noise},
+    }
 
 
 def manifest(campaign, sources, seed: int, chunk_runs: int) -> dict:
@@ -60,19 +77,64 @@ def manifest(campaign, sources, seed: int, chunk_runs: int) -> dict:
     if os.path.isfile(str(campaign.scenario)):
         with open(campaign.scenario, "rb") as fh:
             scen["sha256"] = hashlib.sha256(fh.read()).hexdigest()
-    sensor = {
-        "name": str(getattr(sources.sensor, "name", "")),
-        "parameters": {p.label: float(s) for p, s in zip(sources.parameters, sources.sigma)},
-        "noise": {n.source: {"channels": [int(c) for c in n.channels], "model": n.model, "sigma": _floats(n.sigma),
-                             "tau_s": None if n.tau_s is None else float(n.tau_s)} for n in sources.noise},
-    }
     m = {
         "format": FORMAT, "format_version": FORMAT_VERSION, "covana": covana.__version__,
-        "scenario": scen, "duration_s": campaign.duration_s, "sensor": sensor,
+        "scenario": scen, "duration_s": campaign.duration_s, "sensor": _sensor(sources),
         "times_s": [float(t) for t in campaign.times_s], "rate_hz": float(campaign.rate_hz),
         "baro_tau_s": campaign.baro_tau_s, "seed": int(seed), "chunk_runs": int(chunk_runs),
     }
     return json.loads(json.dumps(m))  # the types a read-back manifest has (lists, floats)
+
+
+def _aiding(aiding, design) -> dict:
+    """The aiding as the aided Monte Carlo uses it, canonical (parsed, SI): per measurement
+    (keyed by its label) its type, true and assumed 1-sigma, tau and schedule; the filter's
+    estimate list and its assumed sensor as it draws nothing but believes it (the
+    :class:`~covana.aided.design.FilterDesign`'s assumed SourceSet).  The aiding's name,
+    description and file name are left out: they change no number."""
+    ms = {}
+    for m in aiding.measurements:
+        sch = m.schedule
+        ms[m.label] = {
+            "type": m.TYPE, "sigma": _floats(m.sigma), "sigma_assumed": _floats(m.sigma_assumed),
+            "tau_s": None if m.tau_s is None else float(m.tau_s),
+            "schedule": {"rate_hz": None if sch.rate_hz is None else float(sch.rate_hz),
+                         "times_s": None if sch.times_s is None else _floats(sch.times_s),
+                         "during": None if sch.during is None else [_floats(iv) for iv in sch.during],
+                         "outages": [_floats(iv) for iv in sch.outages]},
+        }
+    assumed = _sensor(design.assumed)
+    del assumed["name"]  # "<truth> (assumed)" when filter.assumed is given: a name, no number
+    return {"measurements": ms, "filter": {"estimate": [str(e) for e in aiding.filter.estimate],
+                                           "assumed": assumed}}
+
+
+def aided_manifest(campaign, sources, aiding, design, dt_filter_s: float, seed: int, chunk_runs: int,
+                   quantities) -> dict:
+    """The settings that define an aided campaign's chunks: :func:`manifest` of its
+    free-inertial campaign with the format :data:`AIDED_FORMAT`, and ``aiding`` (the
+    canonical form of :func:`_aiding`), ``dt_filter_s`` and ``quantities`` (the chunk's
+    error quantities: QUANTITIES and the estimated sensor terms').
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The free-inertial campaign of the same case.
+    sources : SourceSet
+        The true sensor as the Monte Carlo draws it.
+    aiding : Aiding
+    design : FilterDesign
+        The filter built from the aiding on the true sensor.
+    dt_filter_s : float
+    seed, chunk_runs : int
+    quantities : sequence of str
+    """
+    m = manifest(campaign, sources, seed, chunk_runs)
+    m["format"] = AIDED_FORMAT
+    m["aiding"] = _aiding(aiding, design)
+    m["dt_filter_s"] = float(dt_filter_s)
+    m["quantities"] = [str(q) for q in quantities]
+    return json.loads(json.dumps(m))
 
 
 def _first_difference(found, expected, where=""):
@@ -109,7 +171,13 @@ class Checkpoint:
         Created if missing (its parent must exist).  A folder with files but
         no manifest is refused (it is not a checkpoint).
     manifest : dict
-        :func:`manifest` of the campaign; compared with the folder's.
+        :func:`manifest` (or :func:`aided_manifest`) of the campaign; compared with the
+        folder's.
+    quantities : sequence of str
+        The error quantities of a chunk (default QUANTITIES; an aided campaign's
+        add its estimated sensor terms').
+    counts : sequence of str
+        Integer scalars a chunk also holds (an aided chunk's ``"updates"``).
 
     Raises
     ------
@@ -118,13 +186,19 @@ class Checkpoint:
         first setting that differs), is a file, or cannot be made.
     """
 
-    def __init__(self, folder, manifest: dict):
+    def __init__(self, folder, manifest: dict, *, quantities=QUANTITIES, counts=()):
         if isinstance(folder, (bytes, bool)) or not isinstance(folder, (str, os.PathLike)):
             raise CovanaTypeError(f"--checkpoint: expected a folder path, found {type(folder).__name__}")
         if not os.fspath(folder).strip():
             raise CovanaValueError(f"--checkpoint: expected a folder path, found {os.fspath(folder)!r}")
         self.folder = Path(folder)
         self.manifest = manifest
+        self.quantities = tuple(str(q) for q in quantities)
+        self.counts = tuple(str(c) for c in counts)
+        if not self.quantities or len(set(self.quantities + self.counts)) != len(self.quantities + self.counts) \
+                or set(self.quantities + self.counts) & {"time_s", "index", "n_runs"}:
+            raise CovanaValueError(f"quantities: expected distinct names other than time_s, index and n_runs, "
+                                   f"found {list(self.quantities)} and counts {list(self.counts)}")
         #: Chunk indices whose file was found damaged (and will be run again).
         self.damaged: list[int] = []
         f = self.folder
@@ -163,8 +237,10 @@ class Checkpoint:
         return self.folder / f"chunk-{int(index):06d}.npz"
 
     def load(self, index: int, n_runs: int) -> dict | None:
-        """Chunk ``index`` of ``n_runs`` runs as :func:`covana.montecarlo.campaign.run_chunk` returns it,
-        or None when it is missing, of another size, or damaged (then noted in :attr:`damaged`)."""
+        """Chunk ``index`` of ``n_runs`` runs as :func:`covana.montecarlo.campaign.run_chunk` (or
+        :func:`covana.montecarlo.aided_campaign.run_aided_chunks`) returns it: ``time_s``, the
+        quantities and the counts; or None when it is missing, of another size, or damaged (then
+        noted in :attr:`damaged`)."""
         p = self.path(index)
         if not p.is_file():
             return None
@@ -178,10 +254,14 @@ class Checkpoint:
             if size != n_runs:
                 return None  # a last chunk of another campaign size: run again
             out = {"time_s": times}
-            for q in QUANTITIES:
+            for q in self.quantities:
                 if data[q].shape != (len(times), n_runs) or data[q].dtype != np.float64:
                     raise ValueError(f"{q} of shape {data[q].shape}")
                 out[q] = data[q]
+            for c in self.counts:
+                if data[c].shape != () or data[c].dtype.kind not in "iu":
+                    raise ValueError(f"{c} of shape {data[c].shape}")
+                out[c] = int(data[c])
             return out
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
             self.damaged.append(int(index))
@@ -189,10 +269,11 @@ class Checkpoint:
 
     def save(self, index: int, result: dict) -> Path:
         """Save chunk ``index`` atomically."""
-        arrays = {q: np.asarray(result[q], dtype=float) for q in QUANTITIES}
+        arrays = {q: np.asarray(result[q], dtype=float) for q in self.quantities}
+        arrays.update({c: np.array(int(result[c])) for c in self.counts})
         arrays["time_s"] = np.asarray(result["time_s"], dtype=float)
         arrays["index"] = np.array(int(index))
-        arrays["n_runs"] = np.array(arrays[QUANTITIES[0]].shape[1])
+        arrays["n_runs"] = np.array(arrays[self.quantities[0]].shape[1])
 
         def write(tmp):
             with open(tmp, "wb") as fh:
@@ -203,4 +284,4 @@ class Checkpoint:
         return write_atomic(self.path(index), write, flag="--checkpoint")
 
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "MANIFEST", "Checkpoint", "manifest"]
+__all__ = ["AIDED_FORMAT", "FORMAT", "FORMAT_VERSION", "MANIFEST", "Checkpoint", "aided_manifest", "manifest"]
