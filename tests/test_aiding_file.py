@@ -168,10 +168,7 @@ def test_validate_with_aiding_runs_the_filter_in_the_loop():
     assert ("gyro.bias.x_deg_per_h", 300.0) in q
 
 
-def test_validate_aiding_refuses_a_checkpoint_and_names_an_unreachable_scheduler(tmp_path):
-    r = _run("validate", "flight", "--imu", "nav-rlg", "--runs", "4", "--checkpoint", str(tmp_path / "ck"),
-             "--aiding", str(EXAMPLES / "aiding-gnss-outage.toml"))
-    assert r.returncode == 2 and "--checkpoint: not available with --aiding" in r.stderr
+def test_validate_aiding_names_an_unreachable_scheduler(tmp_path):
     r = _run("validate", "flight", "--imu", "nav-rlg", "--runs", "4", "--times", "300", "--rate-hz", "25",
              "--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout-s", "2",
              "--aiding", str(EXAMPLES / "aiding-gnss-outage.toml"))

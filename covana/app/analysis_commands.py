@@ -450,6 +450,8 @@ def _aided_duration(path, aiding, times):
         return None
     ends = [b for m in aiding.measurements for _, b in (m.schedule.during or ()) + m.schedule.outages]
     ends += [t for m in aiding.measurements for t in (m.schedule.times_s or ())]
+    if not list(times) + ends:
+        return None  # nothing bounds it: the whole scenario
     return float(min(path.duration_s, max(list(times) + ends)))
 
 
@@ -460,14 +462,12 @@ def _validate_aided(args, path, sensor, times) -> int:
     from covana.montecarlo.aided_campaign import aided_analysis, run_aided_campaign, validate_aided
     from covana.montecarlo.campaign import nees
 
-    if args.checkpoint is not None:
-        raise CovanaValueError("--checkpoint: not available with --aiding yet (an aided campaign runs on local "
-                               "processes or a Dask scheduler, without checkpoints)")
     aiding = _aiding(args)
     result = _on_scheduler(args, lambda: run_aided_campaign(
         args.scenario, sensor, aiding, times, args.runs, seed=args.seed, rate_hz=args.rate_hz,
         workers=args.workers, scheduler=args.scheduler, baro_tau_s=None if args.no_baro else args.baro_tau_s,
-        duration_s=_aided_duration(path, aiding, times)))
+        duration_s=_aided_duration(path, aiding, times), checkpoint=args.checkpoint,
+        progress=sys.stderr.isatty()))
     a = aided_analysis(result)
     _euler_note(a)
     table = validate_aided(result, a, confidence=args.confidence)
@@ -490,20 +490,36 @@ def _validate_aided(args, path, sensor, times) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from covana.montecarlo.campaign import simulate
     from covana.nav.trajectory import load_path
     from covana.sensors.catalogue import load_sensor
 
-    duration = load_path(args.scenario).duration_s
+    path = load_path(args.scenario)
+    aiding = _aiding(args)
+    # at rest, an aided run spans the aiding's intervals (as validate --aiding does)
+    span = None if aiding is None else _aided_duration(path, aiding, [])
+    duration = path.duration_s if span is None else span
     if args.every_s > duration:
-        raise CovanaValueError(f"--every-s: expected an interval within (0, {duration:g}] s (the scenario's "
-                               f"duration), found {args.every_s:g} s")
+        what = "the scenario's duration" if span is None else "the aiding's last interval end, at rest"
+        raise CovanaValueError(f"--every-s: expected an interval within (0, {duration:g}] s ({what}), "
+                               f"found {args.every_s:g} s")
     _check_rate_grid([args.every_s], args.rate_hz, "--every-s")
-    df = simulate(args.scenario, load_sensor(args.imu), seed=args.seed, rate_hz=args.rate_hz,
-                  every_s=args.every_s, baro_tau_s=None if args.no_baro else args.baro_tau_s,
-                  max_memory_gb=args.max_memory_gb)
+    baro_tau_s = None if args.no_baro else args.baro_tau_s
+    if aiding is None:
+        from covana.montecarlo.campaign import simulate
+
+        df = simulate(args.scenario, load_sensor(args.imu), seed=args.seed, rate_hz=args.rate_hz,
+                      every_s=args.every_s, baro_tau_s=baro_tau_s, max_memory_gb=args.max_memory_gb)
+        what = "true and computed trajectories, errors"
+    else:
+        from covana.montecarlo.aided_simulate import simulate_aided
+
+        df = simulate_aided(args.scenario, load_sensor(args.imu), aiding, seed=args.seed, rate_hz=args.rate_hz,
+                            every_s=args.every_s, baro_tau_s=baro_tau_s, max_memory_gb=args.max_memory_gb,
+                            duration_s=span)
+        what = (f"true and computed trajectories, errors, the filter's estimates and design 1-sigma; "
+                f"{df.attrs.get('updates', 0)} filter updates")
     out = write_atomic(args.out, lambda tmp: df.to_csv(tmp, index=False, float_format="%.17g"))
-    print(f"wrote {out} ({len(df)} rows: true and computed trajectories, errors)")
+    print(f"wrote {out} ({len(df)} rows: {what})")
     return 0
 
 __all__ = ["TRAJECTORY_COLUMNS", "cmd_budget", "cmd_linearity", "cmd_modes", "cmd_propagate", "cmd_response",

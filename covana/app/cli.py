@@ -174,7 +174,8 @@ def build_parser() -> opt.OneLineParser:
                         f"against the filter's true covariance (and the design one); format: {opt.AIDING_FORMAT_DOC} "
                         "(default: none, free inertial)")
     p.add_argument("--checkpoint", default=None, metavar="DIR",
-                   help="keep finished chunks in DIR and resume an interrupted campaign from them (default: none)")
+                   help="keep finished chunks in DIR and resume an interrupted campaign from them, aided or "
+                        "not (default: none)")
     p.add_argument("--format", choices=("table", "json"), default="table")
     _baro_args(p)
     opt.add_limit_args(p)
@@ -189,6 +190,11 @@ def build_parser() -> opt.OneLineParser:
                    help="IMU sample rate in Hz (default 100 Hz)")
     p.add_argument("--every-s", type=opt.positive("--every-s"), default=1.0,
                    help="output interval in s (default 1 s; a multiple of 1/--rate-hz)")
+    p.add_argument("--aiding", metavar="FILE.toml", default=None,
+                   help="aiding file: the navigator with an error-state EKF in the loop (feedback); adds the "
+                        "filter's estimates and design 1-sigma; at rest the run spans the aiding's intervals; "
+                        f"the same draws as validate --aiding's run 0 (format: {opt.AIDING_FORMAT_DOC}; "
+                        "default: none, free inertial)")
     _baro_args(p)
     opt.add_limit_args(p)
     p.set_defaults(func=cmd_simulate)

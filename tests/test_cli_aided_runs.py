@@ -1,0 +1,82 @@
+"""The command line's aided Monte Carlo paths: ``validate --aiding --checkpoint`` (resume)
+and ``simulate --aiding`` (one realisation with the filter's estimates).
+
+The library's checkpoints and the simulation are tested in test_aided_checkpoint.py and
+test_simulate_aided.py; here the commands: the options reach them, a resumed command
+prints the same verdicts, a folder of another aiding is refused in one line, and the
+simulated realisation spans the aiding at rest and carries the filter's estimates
+(that it is run 0 of the campaign with the same seed: test_simulate_aided.py).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+ZUPT = """name = "zupt"
+[[measurement]]
+type = "zupt"
+sigma = "{sigma}"
+rate = "10 Hz"
+during = [[0, 120]]
+[filter]
+estimate = ["gyro.bias", "accel.bias"]
+"""
+
+
+def _run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "covana", *args], capture_output=True, text=True, timeout=300,
+                          cwd=cwd)
+
+
+def _zupt(tmp_path, sigma="0.02 m/s", name="zupt.toml"):
+    p = tmp_path / name
+    p.write_text(ZUPT.format(sigma=sigma))
+    return str(p)
+
+
+def _validate(tmp_path, aiding, ck, runs="50"):
+    return _run("validate", "stationary", "--imu", "tactical-mems", "--runs", runs, "--times", "60,120",
+                "--rate-hz", "20", "--workers", "1", "--format", "json", "--aiding", aiding, "--checkpoint", ck)
+
+
+def test_validate_aiding_resumes_from_its_checkpoint(tmp_path):
+    aiding, ck = _zupt(tmp_path), str(tmp_path / "ck")
+    first = _validate(tmp_path, aiding, ck)
+    assert first.returncode in (0, 1), first.stderr
+    chunks = sorted(Path(ck).glob("chunk-*.npz"))
+    assert len(chunks) == 2  # 50 runs in chunks of 25
+    chunks[1].unlink()  # as if interrupted after the first chunk
+    again = _validate(tmp_path, aiding, ck)
+    assert again.returncode == first.returncode, again.stderr
+    a, b = json.loads(first.stdout), json.loads(again.stdout)
+    assert len(a) == len(b) > 0
+    for x, y in zip(a, b):  # the same numbers, whether run whole or resumed
+        assert x["quantity"] == y["quantity"] and x["sample_sigma"] == y["sample_sigma"]
+    assert len(list(Path(ck).glob("chunk-*.npz"))) == 2
+    # another filter (a ZUPT of another sigma) is not resumed from this folder
+    other = _validate(tmp_path, _zupt(tmp_path, "0.05 m/s", "other.toml"), ck)
+    assert other.returncode == 2 and len(other.stderr.strip().splitlines()) == 1, other.stderr
+    assert "--checkpoint:" in other.stderr and "zupt.sigma" in other.stderr, other.stderr
+
+
+def test_simulate_aiding_writes_the_filters_estimates_over_the_aidings_span(tmp_path):
+    aiding = _zupt(tmp_path)
+    out = tmp_path / "sim.csv"
+    r = _run("simulate", "stationary", "--imu", "tactical-mems", "--seed", "3", "--rate-hz", "20", "--every-s",
+             "60", "--aiding", aiding, "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "filter updates" in r.stdout
+    df = pd.read_csv(out)
+    # at rest the run spans the aiding's interval (the built-in scenario lasts 41 h)
+    assert list(df.time_s) == [0.0, 60.0, 120.0]
+    for q in ("gyro.bias.x_deg_per_h", "accel.bias.y_ug"):
+        scale = df[f"true_{q}"].abs().max()
+        np.testing.assert_allclose(df[q], df[f"true_{q}"] - df[f"est_{q}"], rtol=0, atol=1e-9 * scale)
+    assert (df["sigma_heading_arcsec"].iloc[1:] > 0).all()  # the sensor has no initial heading error
