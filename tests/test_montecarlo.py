@@ -48,8 +48,9 @@ from scipy import stats
 
 from covana.app.cli import main
 from covana.errors import CovanaValueError
+from covana.montecarlo.noise import sample_process as _process
 from covana.montecarlo.campaign import (
-    DEFAULT_CONFIDENCE, Campaign, _process, compare, nees, run_campaign, run_chunk, run_chunks,
+    DEFAULT_CONFIDENCE, Campaign, compare, nees, run_campaign, run_chunk, run_chunks,
 )
 from covana.lincov.propagate import QUANTITIES, analyse
 from covana.sensors.catalogue import load_sensor, sensor_from_dict

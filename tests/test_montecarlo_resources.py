@@ -22,7 +22,8 @@ import pytest
 from covana.errors import CovanaTypeError, CovanaValueError
 from covana.lincov.propagate import QUANTITIES
 from covana.montecarlo import campaign as cm
-from covana.montecarlo.campaign import Campaign, estimate_campaign, run_campaign, simulate
+from covana.montecarlo.campaign import Campaign, estimate_campaign, run_campaign
+from covana.montecarlo.simulate import simulate
 from covana.montecarlo.resources import plan
 from covana.sensors.catalogue import load_sensor
 

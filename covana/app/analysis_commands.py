@@ -505,7 +505,7 @@ def cmd_simulate(args) -> int:
     _check_rate_grid([args.every_s], args.rate_hz, "--every-s")
     baro_tau_s = None if args.no_baro else args.baro_tau_s
     if aiding is None:
-        from covana.montecarlo.campaign import simulate
+        from covana.montecarlo.simulate import simulate
 
         df = simulate(args.scenario, load_sensor(args.imu), seed=args.seed, rate_hz=args.rate_hz,
                       every_s=args.every_s, baro_tau_s=baro_tau_s, max_memory_gb=args.max_memory_gb)

@@ -1,6 +1,6 @@
 """One realisation of the aided navigator: true and computed trajectory, the filter's estimates.
 
-The aided counterpart of :func:`covana.montecarlo.campaign.simulate` (``covana
+The aided counterpart of :func:`covana.montecarlo.simulate.simulate` (``covana
 simulate``): the nonlinear navigator with the EKF in the loop
 (:func:`covana.montecarlo.aided_campaign.run_aided_chunks`) at regular output
 times, as a table.  Its draws are those of :func:`~covana.montecarlo.aided_campaign.run_aided_campaign`
@@ -22,6 +22,7 @@ from covana.lincov.propagate import QUANTITIES
 from covana.montecarlo import campaign as _cp
 from covana.montecarlo.aided_campaign import aided_case, run_aided_chunks
 from covana.montecarlo.campaign import CHUNK_RUNS
+from covana.montecarlo.simulate import trajectory_columns
 
 #: Trajectory columns of the table (``true_`` and ``nav_`` prefixed).
 _STATE_FIELDS = ("lat_rad", "lon_rad", "h_m", "v_n", "euler_rad")
@@ -131,8 +132,8 @@ def simulate_aided(scenario: str, sensor, aiding, *, seed: int, rate_hz: float =
 
     chunk = run_aided_chunks(ac, [np.random.SeedSequence(seed).spawn(1)[0]], [CHUNK_RUNS], recorder=record)[0]
     df = pd.DataFrame({"time_s": np.asarray(times)})
-    _cp.trajectory_columns(df, "true", path.evaluate(np.asarray(times)))
-    _cp.trajectory_columns(df, "nav", SimpleNamespace(**{f: np.asarray(v) for f, v in nav.items()}))
+    trajectory_columns(df, "true", path.evaluate(np.asarray(times)))
+    trajectory_columns(df, "nav", SimpleNamespace(**{f: np.asarray(v) for f, v in nav.items()}))
     for i, q in enumerate(QUANTITIES):
         df[q] = chunk[q][:, run]
         df[f"sigma_{q}"] = sigma[:, i]

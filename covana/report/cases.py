@@ -214,7 +214,7 @@ def flight_case(*, quick: bool = False, seed: int = 0, rate_hz: float | None = N
     every 1 s (2 s quick), the north-axis gyro error by term every 0.2 s (1 s quick), and
     one Monte Carlo realisation of each sensor's computed trajectory at ``rate_hz``
     (50 Hz; 25 Hz quick)."""
-    from covana.montecarlo.campaign import simulate
+    from covana.montecarlo.simulate import simulate
     from covana.lincov.propagate import analyse
     from covana.sensors.catalogue import load_sensor
     from covana.nav.trajectory import scenario
