@@ -69,6 +69,46 @@ SECONDS_PER_REST_STEP = 20e-6
 #: walked in Python; 1.1 ms measured at rest, 0.6 ms moving, with the sigmas).
 SECONDS_PER_OUTPUT = 1.2e-3
 
+#: Aided analysis (:func:`aided_work`): fixed memory, the libraries and the model of the
+#: chunks of steps the engine holds that does not grow with the sources (the nav model,
+#: the design's Phi_f and Qd_f; 76 MiB measured with 16 filter states and 61 parameters) (bytes).
+AIDED_BASE_BYTES = 128 * 2**20
+#: Aided analysis: bytes per joint source (the sensor's noise sources and the measurements)
+#: per step of a chunk of the engine's model (its Qa, Gamma, alpha for the chunk composed
+#: and the two built ahead: 4.4 kB measured); the chunk is ``AIDED_CHUNK_STEPS`` steps.
+AIDED_BYTES_PER_SOURCE_STEP = 5000.0
+#: Aided analysis: bytes per joint source per interval between events composed at once in
+#: a chunk (its augmented Qx and transition, D, Q M^T, M Q M^T: 9 to 12 kB measured).
+AIDED_BYTES_PER_SOURCE_INTERVAL = 12000.0
+#: Aided analysis: steps of a chunk (``covana.aided.engine._CHUNK_STEPS``).
+AIDED_CHUNK_STEPS = 2048
+#: Aided analysis: bytes per measurement update (its time, reference sample, H row and the
+#: engine's schedule entry; 615 B measured with 36000 ZUPTs at rest).
+AIDED_BYTES_PER_UPDATE = 1024.0
+#: Aided analysis: copies of the outputs (P_out (T, Jt, nf, nf), S (T, nf, P), the design
+#: covariance and H) at the peak over the analysis and its true and design sigmas (0.9
+#: measured with 6001 and 3601 output times); 1.5.
+AIDED_COPIES_PER_OUTPUT = 1.5
+#: Aided analysis: seconds per model step, fixed part (the truth's and the design's model,
+#: moving or at rest alike: the steps are not squared; 21 us measured with 3 joint sources
+#: on flight, 32 us at a 0.01 s step); 25 us.
+AIDED_SECONDS_PER_STEP = 25e-6
+#: Aided analysis: seconds per model step and joint source (the composition of its 13 x 13
+#: augmented blocks; (70 - 21) / 12 = 4.1 us measured); 6 us.
+AIDED_SECONDS_PER_STEP_SOURCE = 6e-6
+#: Aided analysis: seconds per measurement update, fixed part (the gain, the Joseph update,
+#: the event's interval; 83 us measured with 3 joint sources, GNSS at 10 Hz on flight); 60 us.
+AIDED_SECONDS_PER_UPDATE = 60e-6
+#: Aided analysis: seconds per measurement update and joint source (the event pass's
+#: per-source covariance updates; (263 - 83) / 12 = 15 us measured); 20 us.
+AIDED_SECONDS_PER_UPDATE_SOURCE = 20e-6
+#: Aided analysis: seconds per output time, fixed part and per joint source (the event, the
+#: copy of P_out and the true and design sigmas: 0.37 ms measured with 3 joint sources and
+#: 3601 output times, 0.3 ms with 15 and 601, 0.93 ms with 15 and 6001: the sigmas grow a
+#: little faster than the outputs); 0.1 ms + 0.1 ms a source.
+AIDED_SECONDS_PER_OUTPUT = 0.1e-3
+AIDED_SECONDS_PER_OUTPUT_SOURCE = 0.1e-3
+
 #: Monte Carlo: seconds per run and IMU sample, per worker process (1000 flight runs of
 #: 60001 samples at 100 Hz took 115 s on 2 processes).
 MC_SECONDS_PER_RUN_SAMPLE = 4e-6
@@ -180,7 +220,8 @@ class Workload:
 
 
 def check(work: Workload, *, option: str, advice: str, max_memory_gb: float | None = None,
-          force: bool = False) -> Workload:
+          force: bool = False, memory_note: str | None = "--max-memory-gb sets it",
+          force_note: str | None = "or give --force to run it anyway") -> Workload:
     """Refuse ``work`` when it does not fit in memory or takes longer than :data:`MAX_SECONDS`.
 
     Parameters
@@ -194,6 +235,9 @@ def check(work: Workload, *, option: str, advice: str, max_memory_gb: float | No
         The memory allowed (GiB); default :func:`memory_limit`.
     force : bool
         Run work longer than :data:`MAX_SECONDS` anyway (memory is never forced).
+    memory_note, force_note : str or None
+        How the caller's user changes the memory limit and forces a long run (the CLI's
+        options by default; None leaves the hint out, as the GUI, which has neither).
 
     Raises
     ------
@@ -204,14 +248,15 @@ def check(work: Workload, *, option: str, advice: str, max_memory_gb: float | No
     if work.bytes > limit:
         fit = max(0.0, (limit - work.fixed_bytes) / work.per_unit_bytes) if work.per_unit_bytes > 0 else 0.0
         allowed = "set by --max-memory-gb" if max_memory_gb is not None else \
-            f"{100 * MEMORY_FRACTION:g} % of the available memory; --max-memory-gb sets it"
+            f"{100 * MEMORY_FRACTION:g} % of the available memory" + (f"; {memory_note}" if memory_note else "")
         raise CovanaValueError(
             f"{option}: {work.what} needs {work.count:.3g} {work.unit} ({format_bytes(work.bytes)}); "
             f"at most ~{fit:.2g} fit in the {format_bytes(limit)} allowed ({allowed}), {advice}")
     if work.seconds > MAX_SECONDS and not force:
         raise CovanaValueError(
             f"{option}: {work.what} needs {work.count:.3g} {work.unit}, about {format_seconds(work.seconds)} "
-            f"of work (the limit is {format_seconds(MAX_SECONDS)}); {advice}, or give --force to run it anyway")
+            f"of work (the limit is {format_seconds(MAX_SECONDS)}); {advice}"
+            + (f", {force_note}" if force_note else ""))
     return work
 
 
@@ -246,5 +291,59 @@ def analysis_work(what: str, duration_s: float, dt_s: float, n_outputs: int, *, 
                     ANALYSIS_BASE_BYTES + grid * ANALYSIS_BYTES_PER_STEP, seconds)
 
 
-__all__ = ["MAX_SECONDS", "MEMORY_FRACTION", "Workload", "analysis_work", "available_memory", "check",
+def aided_work(what: str, duration_s: float, dt_s: float, n_outputs: int, n_updates: int, *, n_nav: int,
+               n_filter: int, n_params: int, n_sources: int, n_events: int | None = None,
+               by: str = "memory") -> Workload:
+    """An aided analysis (:func:`covana.aided.closed_loop.analyse_aided`) of K model steps,
+    U measurement updates and T output times.
+
+    K = ceil(duration / dt) + T, Jt = ``n_sources`` joint sources (the sensor's noise
+    sources and the measurements), nf = ``n_filter`` filter states, P parameters.  Memory::
+
+        AIDED_BASE_BYTES + Jt C (AIDED_BYTES_PER_SOURCE_STEP + s AIDED_BYTES_PER_SOURCE_INTERVAL)
+        + K ANALYSIS_BYTES_PER_STEP + U AIDED_BYTES_PER_UPDATE
+        + T 8 c (Jt nf^2 + nf P + nf^2 + (12 + nf - n_nav) nf)
+
+    (C = :data:`AIDED_CHUNK_STEPS`, s = the share of a chunk's steps that end an
+    interval: events (updates, outputs, at least one a 16 steps) over K;
+    c = :data:`AIDED_COPIES_PER_OUTPUT`); work::
+
+        K (AIDED_SECONDS_PER_STEP + Jt AIDED_SECONDS_PER_STEP_SOURCE)
+        + U (AIDED_SECONDS_PER_UPDATE + Jt AIDED_SECONDS_PER_UPDATE_SOURCE)
+        + T (AIDED_SECONDS_PER_OUTPUT + Jt AIDED_SECONDS_PER_OUTPUT_SOURCE)
+
+    Parameters
+    ----------
+    n_events : int, optional
+        Distinct event times (updates and outputs); default U + T (an upper bound).
+    by : {"memory", "seconds"}
+        Count the workload in the unit ("model steps", "measurement updates" or
+        "output times") whose memory, or whose work, is the largest; the other parts
+        are fixed memory.
+    """
+    if by not in ("memory", "seconds"):
+        raise CovanaValueError(f"by: expected 'memory' or 'seconds', found {by!r}")
+    grid = float(math.ceil(duration_s / dt_s))
+    steps = grid + n_outputs
+    Jt, nf, P = float(n_sources), float(n_filter), float(n_params)
+    events = float(n_updates + n_outputs if n_events is None else n_events)
+    share = min(1.0, max(events, steps / 16.0) / max(steps, 1.0))
+    chunk = AIDED_CHUNK_STEPS * Jt * (AIDED_BYTES_PER_SOURCE_STEP + share * AIDED_BYTES_PER_SOURCE_INTERVAL)
+    per_out = 8.0 * AIDED_COPIES_PER_OUTPUT * (Jt * nf**2 + nf * P + nf**2 + (12 + nf - n_nav) * nf)
+    mem = {"model steps": (steps, ANALYSIS_BYTES_PER_STEP),
+           "measurement updates": (float(n_updates), AIDED_BYTES_PER_UPDATE),
+           "output times": (float(n_outputs), per_out)}
+    sec = {"model steps": steps * (AIDED_SECONDS_PER_STEP + Jt * AIDED_SECONDS_PER_STEP_SOURCE),
+           "measurement updates": n_updates * (AIDED_SECONDS_PER_UPDATE + Jt * AIDED_SECONDS_PER_UPDATE_SOURCE),
+           "output times": n_outputs * (AIDED_SECONDS_PER_OUTPUT + Jt * AIDED_SECONDS_PER_OUTPUT_SOURCE)}
+    if by == "memory":
+        unit = max(mem, key=lambda u: mem[u][0] * mem[u][1])
+    else:
+        unit = max(sec, key=sec.get)
+    count, per_unit = mem[unit]
+    fixed = AIDED_BASE_BYTES + chunk + sum(c * b for u, (c, b) in mem.items() if u != unit)
+    return Workload(what, unit, count, per_unit, fixed, sum(sec.values()))
+
+
+__all__ = ["MAX_SECONDS", "MEMORY_FRACTION", "Workload", "aided_work", "analysis_work", "available_memory", "check",
            "format_bytes", "format_seconds", "memory_limit", "trajectory_work"]

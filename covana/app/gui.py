@@ -162,10 +162,24 @@ def case_aiding(case: Case):
     return None if case.aiding is None else load_aiding_file(case.aiding, case.aiding_name)
 
 
+def check_work(case: Case, path, sensor, n_outputs: int, *, aided: bool = True, what: str | None = None,
+               advice: str | None = None) -> None:
+    """Refuse, before it runs, an analysis of ``case`` with ``n_outputs`` output times that would
+    not fit in memory or take longer than a day (`covana.app.case_check.check_case`, in the
+    page's words: the model step, the output times, the aiding file); ``aided=False``: the
+    free-inertial analysis of an aided case (the linearity check)."""
+    from covana.app.case_check import PAGE, check_case
+
+    check_case(path, sensor, case_aiding(case) if aided else None, dt_s=case.dt_s, n_outputs=n_outputs,
+               baro=_baro(path, case.baro_tau_s), scenario_name=os.path.basename(case.scenario), option="output times",
+               advice=advice, what=what, words=PAGE)
+
+
 def _analyse(case: Case, path, sensor, times):
-    """The free-inertial or the aided analysis of a case at ``times``."""
+    """The free-inertial or the aided analysis of a case at ``times``, checked first (:func:`check_work`)."""
     aiding = case_aiding(case)
     baro = _baro(path, case.baro_tau_s)
+    check_work(case, path, sensor, len(np.unique(np.asarray(times, dtype=float))))
     if aiding is None:
         from covana.lincov.propagate import analyse
 
@@ -198,6 +212,8 @@ def history_analysis(case: Case, n_points: int = 300):
 
     path, sensor = load_case(case.scenario, case.sensor, case.duration_s)
     times = np.linspace(0.0, path.duration_s, n_points + 1)
+    check_work(case, path, sensor, len(times), aided=False, what=f"the history ({len(times)} output times)",
+               advice="shorten the trajectory")
     return analyse(path, sensor, times_s=times, dt_s=case.dt_s, baro=_baro(path, case.baro_tau_s))
 
 
@@ -240,8 +256,13 @@ def with_sensor(case: Case, sensor: str) -> Case:
 def linearity(case: Case):
     """The second-order tilt check of a case (`covana.lincov.linearity.check_linearity`)."""
     from covana.lincov.linearity import check_linearity
+    from covana.lincov.propagate import is_stationary
 
     path, sensor = load_case(case.scenario, case.sensor, case.duration_s)
+    grid = int(path.duration_s / (10.0 if is_stationary(path) else 1.0)) + 1  # the check's own grid
+    check_work(case, path, sensor, grid + len(case.times_s), aided=False,
+               what=f"the linearity check ({grid} grid times)",
+               advice="shorten the output times (the check's grid spans the whole duration)")
     return check_linearity(path, sensor, times_s=list(case.times_s), dt_s=case.dt_s,
                            baro=_baro(path, case.baro_tau_s))
 

@@ -1,0 +1,171 @@
+"""The check before an analysis runs, shared by the CLI and the GUI.
+
+:func:`check_case` refuses a model step the discretization does not represent and an
+analysis, free inertial or aided, that would not fit in memory or take longer than
+:data:`covana.workload.MAX_SECONDS`, with one line that names what the user changes:
+an option of the command line (:data:`CLI`) or a control of the page (:data:`PAGE`).
+The free-inertial estimate is :func:`covana.workload.analysis_work`; an aided one
+(``aiding`` given) is :func:`covana.workload.aided_work`, with the measurement updates
+its schedules make over the path counted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Wording:
+    """How a check's message names what the user changes.
+
+    Attributes
+    ----------
+    step : str
+        The model step (``--dt-s``; the page's "model step").
+    default_step : (str, str)
+        What names and what changes the model steps when the step is the default.
+    aiding : str
+        The aiding (its measurement rates drive the updates).
+    memory_note, force_note : str or None
+        How the memory limit is set and a long run forced (None: not offered).
+    """
+
+    step: str
+    default_step: tuple
+    aiding: str
+    memory_note: str | None
+    force_note: str | None
+
+    def advice(self, unit: str, option: str, advice: str | None, *, dt_given: bool, by_rate: bool = False):
+        """(option, advice) of the unit that drives a run (``by_rate``: the default model step
+        is set by the aiding's highest rate)."""
+        if unit == "model steps" and not by_rate:
+            return (self.step, f"raise {self.step}") if dt_given else self.default_step
+        if unit in ("model steps", "measurement updates"):
+            return self.aiding, f"lower the measurement rates of the {self.aiding} file (rate) or limit them (during)"
+        return option, advice or f"give fewer output times ({option})"
+
+
+#: The command line's words (``covana response``, ``budget``, ``propagate``, ``linearity``).
+CLI = Wording("--dt-s", ("--times", "shorten --times"), "--aiding", "--max-memory-gb sets it",
+              "or give --force to run it anyway")
+#: The GUI's words: its sidebar's controls; no memory option, no force.
+PAGE = Wording("the model step", ("the model step", "raise the model step (0: the default) or shorten the duration"),
+               "aiding", None, None)
+
+
+def _aided_counts(path, sensor, aiding, dt_s, *, moving: bool, baro, name: str, n_nav: int):
+    """The model step (the aided default at rest: at most 1 / the highest rate), checked, and
+    (n_filter, n_params, n_sources, n_updates, update times) of an aided analysis."""
+    from covana.aided.design import FilterDesign, assumed_sensor, check_rates
+    from covana.lincov.propagate import check_model_step, default_model_step
+    from covana.sensors.sources import SourceSet
+
+    truth = SourceSet(sensor, include_zero=True)
+    spec = aiding.filter
+    base = sensor if spec.design_sensor is None else spec.design_sensor
+    assumed = SourceSet(assumed_sensor(base, spec.assumed, source=f"{aiding.source}: filter.assumed"),
+                        include_zero=True)
+    T = float(path.duration_s)
+    if dt_s is None:
+        dt_s, name = default_model_step(T, moving=moving), f"{name} (the default)"
+        if not moving and aiding.max_rate_hz > 0:
+            dt_s = min(dt_s, 1.0 / aiding.max_rate_hz)
+    dt_s = check_model_step(dt_s, T, moving=moving, baro=baro, noise=truth.noise + assumed.noise, name=name)
+    check_rates(aiding, dt_s, name=name)
+    design = FilterDesign(truth, assumed, spec.estimate, n_nav, where=f"{aiding.source}: filter.estimate")
+    times = [m.schedule.times(T, where=m.where) for m in aiding.measurements]
+    n_updates = sum(len(t) for t in times)
+    at = np.unique(np.concatenate(times)) if times else np.zeros(0)
+    return dt_s, (design.n, truth.n_params, len(truth.noise) + len(aiding.measurements), n_updates, at)
+
+
+def _aided(path, sensor, aiding, *, dt_s, n_outputs, baro, by, what, scenario_name, name):
+    from covana.lincov.propagate import default_model_step, is_stationary
+    from covana.workload import aided_work
+
+    moving = not is_stationary(path)
+    n = 9 if baro is None else 10
+    dt, (nf, n_params, n_sources, n_updates, at) = _aided_counts(path, sensor, aiding, dt_s, moving=moving,
+                                                                 baro=baro, name=name, n_nav=n)
+    text = (f"{what} with {n_updates} measurement update{'s' if n_updates != 1 else ''} of {aiding.name!r} "
+            f"over {path.duration_s:g} s of {scenario_name!r} at a {dt:g} s model step")
+    work = aided_work(text, path.duration_s, dt, n_outputs, n_updates, n_nav=n, n_filter=nf, n_params=n_params,
+                      n_sources=n_sources, n_events=len(at) + n_outputs, by=by)
+    return work, dt, dt_s is None and dt < default_model_step(path.duration_s, moving=moving)
+
+
+def aided_estimate(path, sensor, aiding, *, dt_s: float | None, n_outputs: int, baro, by: str = "memory"):
+    """The :class:`covana.workload.Workload` of an aided analysis (its model step, filter and
+    measurement updates counted as :func:`check_case` counts them), unchecked."""
+    return _aided(path, sensor, aiding, dt_s=dt_s, n_outputs=n_outputs, baro=baro, by=by,
+                  what=f"{n_outputs} output times", scenario_name="path", name="dt_s")[0]
+
+
+def check_case(path, sensor, aiding=None, *, dt_s: float | None, n_outputs: int, baro, scenario_name: str,
+               option: str, advice: str | None = None, what: str | None = None, words: Wording = CLI,
+               max_memory_gb: float | None = None, force: bool = False) -> float:
+    """Refuse a model step the discretization does not represent, and an analysis that does
+    not fit; returns the model step.
+
+    Parameters
+    ----------
+    path : Path
+    sensor : SensorModel
+    aiding : Aiding, optional
+        The aiding of an aided analysis (None: free inertial).
+    dt_s : float or None
+        The model step asked for (None: the analysis' default).
+    n_outputs : int
+        Output times the analysis records.
+    baro : BaroLoop or None
+    scenario_name : str
+        How the messages name the trajectory.
+    option, advice : str
+        What drives the output times and what to change, when they drive the run
+        (default advice: "give fewer output times (<option>)").
+    what : str, optional
+        The run, for messages (default "<n> output times").
+    words : Wording
+        :data:`CLI` or :data:`PAGE`.
+    max_memory_gb : float, optional
+    force : bool
+        Run work longer than :data:`covana.workload.MAX_SECONDS` anyway.
+
+    Raises
+    ------
+    CovanaValueError
+        One line: what to change, the need, the limit and the advice.
+    """
+    from covana.lincov.propagate import check_model_step, default_model_step, is_stationary
+    from covana.sensors.sources import SourceSet
+    from covana.workload import analysis_work, check
+
+    moving = not is_stationary(path)
+    n = 9 if baro is None else 10
+    what = what or f"{n_outputs} output time{'s' if n_outputs != 1 else ''}"
+    limits = {"max_memory_gb": max_memory_gb, "memory_note": words.memory_note}
+    if aiding is None:
+        src = SourceSet(sensor)
+        dt, name = dt_s, words.step
+        if dt is None:
+            dt, name = default_model_step(path.duration_s, moving=moving), f"{words.step} (the default)"
+        check_model_step(dt, path.duration_s, moving=moving, baro=baro, noise=src.noise, name=name)
+        work = analysis_work(f"{what} over {path.duration_s:g} s of {scenario_name!r} at a {dt:g} s model step",
+                             path.duration_s, dt, n_outputs, moving=moving, n_states=n, n_params=src.n_params,
+                             n_noise=len(src.noise))
+        option, advice = words.advice(work.unit, option, advice, dt_given=dt_s is not None)
+        check(work, option=option, advice=advice, force=force, force_note=words.force_note, **limits)
+        return dt
+    for by, forced in (("memory", True), ("seconds", force)):
+        # memory first, in the unit that holds the most of it; then the time, in the unit that takes the most
+        work, dt, by_rate = _aided(path, sensor, aiding, dt_s=dt_s, n_outputs=n_outputs, baro=baro, by=by,
+                                   what=what, scenario_name=scenario_name, name=words.step)
+        opt, adv = words.advice(work.unit, option, advice, dt_given=dt_s is not None, by_rate=by_rate)
+        check(work, option=opt, advice=adv, force=forced, force_note=words.force_note, **limits)
+    return dt
+
+
+__all__ = ["CLI", "PAGE", "Wording", "aided_estimate", "check_case"]
