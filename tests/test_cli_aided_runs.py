@@ -80,3 +80,28 @@ def test_simulate_aiding_writes_the_filters_estimates_over_the_aidings_span(tmp_
         scale = df[f"true_{q}"].abs().max()
         np.testing.assert_allclose(df[q], df[f"true_{q}"] - df[f"est_{q}"], rtol=0, atol=1e-9 * scale)
     assert (df["sigma_heading_arcsec"].iloc[1:] > 0).all()  # the sensor has no initial heading error
+
+
+def test_linearity_aiding_goes_through_the_closed_loop_and_reports_the_estimated_terms():
+    from covana.aided.aiding import load_aiding
+    from covana.aided.linearity import check_linearity_aided
+    from covana.lincov.linearity import check_linearity
+    from covana.nav.strapdown import BaroLoop
+    from covana.nav.trajectory import load_path
+    from covana.sensors.catalogue import load_sensor
+
+    aiding = EXAMPLES / "aiding-gnss-outage.toml"
+    r = _run("linearity", "flight", "--imu", "tactical-mems", "--times", "300,360,600", "--format", "json",
+             "--aiding", str(aiding))
+    assert r.returncode == 0, r.stderr
+    recs = {(x["quantity"], x["time_s"]): x for x in json.loads(r.stdout)}
+    assert ("gyro.bias.x_deg_per_h", 600.0) in recs
+    path = load_path("flight")
+    baro = BaroLoop.at_path_start(path, 100.0)
+    lib = check_linearity_aided(path, load_sensor("tactical-mems"), load_aiding(aiding), times_s=[300, 360, 600],
+                                baro=baro)
+    # the JSON prints 8 significant digits
+    np.testing.assert_allclose(recs[("pos_d_m", 600.0)]["second_order_mean"], lib.mean["pos_d_m"].iloc[-1], rtol=1e-7)
+    # the filter removes most of the free-inertial mean: the aided one is far smaller at 600 s
+    free = check_linearity(path, load_sensor("tactical-mems"), times_s=[600], baro=baro)
+    assert abs(lib.mean["pos_d_m"].iloc[-1]) < 0.1 * abs(free.mean["pos_d_m"].iloc[-1])

@@ -160,6 +160,7 @@ class _Linearity:
         self.ratio["vel_d_mps"] = r
         self.flagged = [("vel_d_mps", 300.0, r)] if r > self.threshold else []
         self.passed = not self.flagged
+        self.quantities = list(QUANTITIES)
 
     def summary(self):
         return "linear model adequate: ..." if self.passed else "linear model doubtful: ..."

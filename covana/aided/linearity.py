@@ -31,6 +31,15 @@ before-sample and its right limit the after-sample; each model step takes the
 average of its two ends (the trapezoid), through the step's Psi as free
 inertial.  With no update before an output, this is the free-inertial check's
 recursion on the model grid (equal to it to round-off with ``step_s`` = the model step).
+
+What it leaves out.  The gains here are the filter's along the reference, as in the
+covariance analysis.  A real EKF linearises at its own, tilted, state: where an aid
+observes the tilt (a ZUPT or a baro update right after a large tilt), that adds a
+second-order mean of its own, about the size of the tilt term.  On a 3 deg tilt with
+1 Hz ZUPT this check predicts pos_d -0.012 m after the first update where the Monte
+Carlo finds +0.011 +- 0.002 m; at 0.25-0.5 deg (baro updates) the gap is about
+2 ratio^2 of the mean, within the Monte Carlo's error at 0.25 deg
+(tests/test_linearity_aided.py).  ``covana validate --aiding`` sees every effect.
 """
 
 from __future__ import annotations

@@ -307,7 +307,6 @@ def cmd_linearity(args) -> int:
     import pandas as pd
 
     from covana.lincov.linearity import check_linearity
-    from covana.lincov.propagate import QUANTITIES
 
     path, sensor = _load_case(args, args.times)
     baro = _baro(args, path)
@@ -318,12 +317,19 @@ def cmd_linearity(args) -> int:
     _check_analysis(args, path, sensor, grid + len(args.times), option="--times", baro=baro,
                     what=f"the linearity check ({grid} grid times)",
                     advice="shorten --times (the check's grid spans the whole duration)")
-    c = check_linearity(path, sensor, times_s=args.times, dt_s=args.dt_s, baro=baro, threshold=args.threshold,
-                        progress=_progress_bar(path))
+    aiding = _aiding(args)
+    if aiding is None:
+        c = check_linearity(path, sensor, times_s=args.times, dt_s=args.dt_s, baro=baro, threshold=args.threshold,
+                            progress=_progress_bar(path))
+    else:
+        from covana.aided.linearity import check_linearity_aided
+
+        c = check_linearity_aided(path, sensor, aiding, times_s=args.times, dt_s=args.dt_s, baro=baro,
+                                  threshold=args.threshold, progress=_progress_bar(path))
     long = pd.DataFrame([{"quantity": q, "time_s": float(t), "sigma": float(c.sigma[q].iloc[i]),
                           "second_order_mean": float(c.mean[q].iloc[i]), "ratio": float(c.ratio[q].iloc[i]),
                           "flagged": bool(c.ratio[q].iloc[i] > c.threshold)}
-                         for q in QUANTITIES for i, t in enumerate(c.ratio.time_s)])
+                         for q in c.quantities for i, t in enumerate(c.ratio.time_s)])
     if args.format == "table":
         from covana.app.terminal import linearity_text
 

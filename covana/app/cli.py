@@ -136,8 +136,11 @@ def build_parser() -> opt.OneLineParser:
                        description="The mean error of the second-order tilt term 1/2 (P_phi - tr P_phi I) f_n, "
                                    "which the linear model omits, against the predicted 1-sigma of every "
                                    "quantity. Exit 0 when every |mean| / sigma is below --threshold, 1 if any "
-                                   "is above (then check with covana validate), 2 on bad input.")
-    _analysis_args(p, aiding=False)
+                                   "is above (then check with covana validate), 2 on bad input. With --aiding "
+                                   "the mean goes through the filter's closed loop (its gains along the "
+                                   "reference; the EKF's own linearisation at its tilted state is not "
+                                   "included: covana validate --aiding sees it).")
+    _analysis_args(p)
     p.add_argument("--threshold", type=opt.positive("--threshold"), default=0.3,
                    help="|mean| / sigma flagged, dimensionless (default 0.3: the RMS 4.4 %% above sigma)")
     p.add_argument("--format", choices=("table", "csv", "json"), default="table")

@@ -536,14 +536,13 @@ def validate_verdict(table, ne, *, design=None) -> str:
 def linearity_text(check, *, width: int | None = None) -> str:
     """``covana linearity`` for a terminal: |second-order mean| / sigma per quantity and
     time (a ``*`` above the threshold), the verdict line (:func:`linearity_verdict`) last."""
-    from covana.lincov.propagate import QUANTITIES
-
     r = check.ratio
-    keys = [Column("|mean| / sigma", list(QUANTITIES), align="left")]
+    qs = list(check.quantities)
+    keys = [Column("|mean| / sigma", qs, align="left")]
     cols = []
     for i, t in enumerate(r.time_s):
         cells = [format_value(float(r[q].iloc[i])) + (" *" if r[q].iloc[i] > check.threshold else "  ")
-                 for q in QUANTITIES]
+                 for q in qs]
         cols.append(Column(f"{float(t):g} s", cells))
     return render(keys, cols, width=width) + "\n" + linearity_verdict(check) + "\n"
 
@@ -551,9 +550,7 @@ def linearity_text(check, *, width: int | None = None) -> str:
 def linearity_verdict(check) -> str:
     """One line: the library's verdict, how many quantity-times stay below the threshold,
     and which do not."""
-    from covana.lincov.propagate import QUANTITIES
-
-    n = len(QUANTITIES) * len(check.ratio)
+    n = len(check.quantities) * len(check.ratio)
     thr = f"{check.threshold:g} sigma"
     if check.passed:
         return f"{n} of {n} quantity-times below {thr}: {check.summary()}"
