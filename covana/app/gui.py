@@ -19,7 +19,12 @@ as the headline metrics do (:func:`format_value`).
 The page is built by :func:`render`; the work behind it by plain functions
 (:func:`load_case`, :func:`run_analysis`, :func:`history`, :func:`trade_table`,
 :func:`linearity`, :func:`mode_table`), which raise covana's errors for bad input: the page shows
-them as one red line and keeps what it has already shown.
+them as one red line and keeps what it has already shown.  Each checks its analysis before
+it runs (:func:`check_work`, `covana.app.case_check.check_case`): one that would not fit in
+memory or take longer than a day is refused in one line naming the page's control to change
+(the model step, the output times, the aiding file).  The figures are kept as the PNG
+``st.pyplot`` would send (`covana.app.gui_views.show_figure`), so a rerun with the same
+inputs does not draw them again.
 
 With an aiding file (none, an example of the repository's ``examples/`` folder, or a
 file of your own; see ``docs/aiding.md``) the numbers are those of the Kalman filter's
@@ -385,20 +390,23 @@ def _aided_history_panel(st, case, sensor, run, names=None):
     """True (solid) and design (dashed) 1-sigma of the chosen sensors with the case's aiding,
     the saw-tooth zoomed, outages shaded (`covana.report.aided_figures.fig_aided_history`);
     ``run`` analyses a case (the page's cached `aided_history`)."""
+    from covana.app.gui_views import show_figure
     from covana.report.aided_figures import fig_aided_history
     from covana.sensors.catalogue import CATALOGUE
 
     others = [s for s in sorted(CATALOGUE) if s != sensor]
     more = st.multiselect("with the sensors", others, key="aided_history_sensors",
                           help="each sensor with the same aiding and filter")
+    cases = {name: case if name == sensor else with_sensor(case, name) for name in [sensor] + more}
     try:
-        analyses = {name: run(case if name == sensor else with_sensor(case, name)) for name in [sensor] + more}
+        analyses = {name: run(c) for name, c in cases.items()}
     except CovanaError as exc:
         st.error(str(exc))
         return
-    fig = fig_aided_history({(names or {}).get(k, os.path.basename(k)): v for k, v in analyses.items()},
-                            title=f"{case_aiding(case).name}: true and design 1-sigma")
-    st.pyplot(fig, clear_figure=False)
+    labels = {k: (names or {}).get(k, os.path.basename(k)) for k in analyses}
+    title = f"{case_aiding(case).name}: true and design 1-sigma"
+    show_figure(st, lambda: fig_aided_history({labels[k]: v for k, v in analyses.items()}, title=title),
+                ("aided history", tuple((labels[k], c) for k, c in cases.items()), title))
     a = analyses[sensor]
     true, design = a.sigma(), a.design_sigma()
     cols = [c for c in true.columns if c != "time_s"]
@@ -462,6 +470,10 @@ def render(st):
     @st.cache_resource(show_spinner=False, max_entries=16)
     def cached_aided_history(case):
         return aided_history(case)
+
+    @st.cache_resource(show_spinner=False, max_entries=16)
+    def cached_modes(case):  # the start point and the baro loop only: cached by the whole case
+        return mode_table(case)
 
     try:
         path, model = load_case(scenario, sensor, duration_s)
@@ -574,7 +586,7 @@ def render(st):
 
     with tab_modes:
         try:
-            df, rep, lat_deg, h_m = mode_table(case)
+            df, rep, lat_deg, h_m = cached_modes(case)
         except CovanaError as exc:
             st.error(str(exc))
         else:

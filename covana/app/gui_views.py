@@ -180,6 +180,37 @@ def fig_instruments(roll_deg: float, pitch_deg: float, heading_deg: float):
 # -------------------------------------------------------------------------------------------------
 # the page's panels
 
+#: The options st.pyplot saves a figure with (streamlit.elements.pyplot's defaults): a cached
+#: figure is the same image, pixel for pixel.
+PYPLOT_SAVEFIG = {"bbox_inches": "tight", "dpi": 200, "format": "png"}
+
+
+def figure_png(fig) -> bytes:
+    """The PNG that ``st.pyplot`` sends for ``fig`` (:data:`PYPLOT_SAVEFIG`); the figure is closed."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    try:
+        fig.savefig(buf, **PYPLOT_SAVEFIG)
+    finally:
+        plt.close(fig)
+    return buf.getvalue()
+
+
+def show_figure(st, make, key) -> None:
+    """Show the figure ``make()`` draws as ``st.pyplot`` shows it, its PNG kept by ``key`` (every
+    input of the figure, hashable): a rerun with the same inputs (another control, another tab)
+    neither draws nor encodes it again, which was most of a page run's time."""
+
+    @st.cache_resource(show_spinner=False, max_entries=64)
+    def png(_make, key):
+        return figure_png(_make())
+
+    st.image(png(make, key), width="stretch", output_format="PNG")
+
+
 def two_sensors_panel(st, case, sensor, names, run, aided):
     """The page's sensor and another side by side: each error source's 1-sigma over time, one
     scale a quantity (the paper's Fig. 12); ``run`` is the page's cached `history_analysis`."""
@@ -204,8 +235,9 @@ def two_sensors_panel(st, case, sensor, names, run, aided):
     except CovanaError as exc:
         st.error(str(exc))
         return
-    st.pyplot(fig_two_sensors(histories, qs, title="each error source's 1-sigma contribution, "
-                                                 "one scale per quantity", log=log), clear_figure=True)
+    show_figure(st, lambda: fig_two_sensors(histories, qs, title="each error source's 1-sigma contribution, "
+                                                                 "one scale per quantity", log=log),
+                ("two sensors", case, tuple(histories), other, tuple(qs), log))
 
 
 def flight_panel(st, path, ref: str, name: str):
@@ -229,7 +261,8 @@ def flight_panel(st, path, ref: str, name: str):
     row = df.iloc[k]
     c1, c2 = st.columns([1, 1.2])
     with c1:
-        st.pyplot(fig_instruments(row.roll_deg, row.pitch_deg, row.heading_deg), clear_figure=True)
+        show_figure(st, lambda: fig_instruments(row.roll_deg, row.pitch_deg, row.heading_deg),
+                    ("instruments", float(row.roll_deg), float(row.pitch_deg), float(row.heading_deg)))
     with c2:
         cols = st.columns(3)
         cols[0].metric("altitude (m)", format_value(row.h_m))
@@ -238,7 +271,9 @@ def flight_panel(st, path, ref: str, name: str):
         st.caption(f"{name} at {row.time_s:g} s: roll {row.roll_deg:.2f} deg, pitch {row.pitch_deg:.2f} deg, "
                    f"specific force ({row.fx_mps2:.3f}, {row.fy_mps2:.3f}, {row.fz_mps2:.3f}) m/s^2 (body), "
                    f"body rate ({row.wx_degps:.3f}, {row.wy_degps:.3f}, {row.wz_degps:.3f}) deg/s")
-    st.pyplot(fig_flight(df, row.time_s), clear_figure=True)
+    show_figure(st, lambda: fig_flight(df, row.time_s),
+                ("flight", ref, float(path.duration_s), file_stamps(ref), float(row.time_s)))
 
 
-__all__ = ["TWO_DEFAULT", "fig_flight", "fig_instruments", "fig_two_sensors", "flight_samples", "flight_panel", "term_histories", "two_sensors_panel"]
+__all__ = ["PYPLOT_SAVEFIG", "TWO_DEFAULT", "fig_flight", "fig_instruments", "fig_two_sensors", "figure_png",
+           "flight_panel", "flight_samples", "show_figure", "term_histories", "two_sensors_panel"]
