@@ -106,6 +106,12 @@ def test_gnss_outage_example_budget_is_the_librarys():
     assert line.startswith("The filter does not model " + ", ".join(unmodelled) + " (")
     # the history tab draws the true and design history (one figure)
     assert len(at.tabs[1].get("image")) == 1
+    # the linearity line is the aided check's (through the filter), not the free-inertial one's
+    from covana.aided.linearity import check_linearity_aided
+
+    lin = check_linearity_aided(path, sensor, aiding, times_s=TIMES, baro=BaroLoop.at_path_start(path, 100.0))
+    lines = [c.value for c in at.caption] + [w.value for w in at.warning]
+    assert lin.summary() in lines, lines
 
 
 @pytest.mark.slow  # a long page run: the default run keeps a faster test of the same path

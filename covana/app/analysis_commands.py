@@ -19,7 +19,7 @@ from covana.app.options import default_times
 from covana.app.terminal import budget_text, check_rank_by, fill, validate_text, validate_verdict
 from covana.errors import CovanaValueError
 from covana.io import format_table, write_atomic
-from covana.workload import analysis_work, check, trajectory_work
+from covana.workload import check, trajectory_work
 
 #: Columns of ``covana trajectory`` (issue 2, item 8), in this order.
 TRAJECTORY_COLUMNS = (
@@ -108,29 +108,14 @@ def _baro(args, path):
 
 def _check_analysis(args, path, sensor, n_outputs: int, *, option: str, baro, what: str | None = None,
                     advice: str | None = None):
-    """Refuse a model step the discretization does not represent, and an analysis that
-    does not fit; returns the model step."""
-    from covana.lincov.propagate import check_model_step, default_model_step, is_stationary
-    from covana.sensors.sources import SourceSet
+    """Refuse a model step the discretization does not represent, and an analysis (free
+    inertial, or aided with --aiding) that does not fit; returns the model step
+    (:func:`covana.app.case_check.check_case`)."""
+    from covana.app.case_check import check_case
 
-    moving = not is_stationary(path)
-    src = SourceSet(sensor)
-    dt, name = getattr(args, "dt_s", None), "--dt-s"
-    if dt is None:
-        dt, name = default_model_step(path.duration_s, moving=moving), "--dt-s (the default)"
-    check_model_step(dt, path.duration_s, moving=moving, baro=baro, noise=src.noise, name=name)
-    n = 9 if baro is None else 10
-    what = what or f"{n_outputs} output time{'s' if n_outputs != 1 else ''}"
-    work = analysis_work(f"{what} over {path.duration_s:g} s of {args.scenario!r} at a {dt:g} s model step",
-                         path.duration_s, dt, n_outputs, moving=moving, n_states=n, n_params=src.n_params,
-                         n_noise=len(src.noise))
-    if work.unit == "model steps":
-        option = "--dt-s" if getattr(args, "dt_s", None) is not None else "--times"
-        advice = "raise --dt-s" if option == "--dt-s" else "shorten --times"
-    else:
-        advice = advice or f"give fewer output times ({option})"
-    check(work, option=option, advice=advice, **_limits(args))
-    return dt
+    return check_case(path, sensor, _aiding(args), dt_s=getattr(args, "dt_s", None), n_outputs=n_outputs,
+                      baro=baro, scenario_name=args.scenario, option=option, advice=advice, what=what,
+                      **_limits(args))
 
 
 def _progress_bar(path=None):
