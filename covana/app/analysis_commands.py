@@ -293,16 +293,15 @@ def cmd_linearity(args) -> int:
 
     from covana.lincov.linearity import check_linearity
 
+    from covana.app.case_check import linearity_outputs
+
     path, sensor = _load_case(args, args.times)
     baro = _baro(args, path)
-    # the check propagates the covariance on a 1 s (10 s at rest) grid as well
-    from covana.lincov.propagate import is_stationary
-
-    grid = int(path.duration_s / (10.0 if is_stationary(path) else 1.0)) + 1
-    _check_analysis(args, path, sensor, grid + len(args.times), option="--times", baro=baro,
-                    what=f"the linearity check ({grid} grid times)",
-                    advice="shorten --times (the check's grid spans the whole duration)")
     aiding = _aiding(args)
+    # the check propagates the covariance on a 1 s (10 s at rest) grid as well
+    n, what = linearity_outputs(path, aiding, len(args.times))
+    _check_analysis(args, path, sensor, n, option="--times", baro=baro, what=what,
+                    advice="shorten --times (the check's grid spans the whole duration)")
     if aiding is None:
         c = check_linearity(path, sensor, times_s=args.times, dt_s=args.dt_s, baro=baro, threshold=args.threshold,
                             progress=_progress_bar(path))

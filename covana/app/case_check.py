@@ -168,4 +168,18 @@ def check_case(path, sensor, aiding=None, *, dt_s: float | None, n_outputs: int,
     return dt
 
 
-__all__ = ["CLI", "PAGE", "Wording", "aided_estimate", "check_case"]
+def linearity_outputs(path, aiding, n_times: int) -> tuple[int, str]:
+    """The output times the linearity check's analysis asks for, and their description:
+    its forcing grid (1 s moving, 10 s at rest) and the output times, and with aiding the
+    samples before and after every update (:mod:`covana.aided.linearity`)."""
+    from covana.lincov.propagate import is_stationary
+
+    grid = int(path.duration_s / (10.0 if is_stationary(path) else 1.0)) + 1
+    if aiding is None:
+        return grid + n_times, f"the linearity check ({grid} grid times)"
+    updates = sum(len(m.schedule.times(path.duration_s)) for m in aiding.measurements)
+    n = grid + n_times + 2 * updates
+    return n, f"the linearity check ({grid} grid times, 2 x {updates} around the updates)"
+
+
+__all__ = ["CLI", "PAGE", "Wording", "aided_estimate", "check_case", "linearity_outputs"]

@@ -261,25 +261,20 @@ def with_sensor(case: Case, sensor: str) -> Case:
 def linearity(case: Case):
     """The second-order tilt check of a case (`covana.lincov.linearity.check_linearity`; with
     aiding through the filter's closed loop, `covana.aided.linearity.check_linearity_aided`)."""
+    from covana.app.case_check import linearity_outputs
     from covana.lincov.linearity import check_linearity
-    from covana.lincov.propagate import is_stationary
 
     path, sensor = load_case(case.scenario, case.sensor, case.duration_s)
-    grid = int(path.duration_s / (10.0 if is_stationary(path) else 1.0)) + 1  # the check's own grid
     aiding = case_aiding(case)
     baro = _baro(path, case.baro_tau_s)
+    n, what = linearity_outputs(path, aiding, len(case.times_s))  # the check's own grid too
     if aiding is None:
-        check_work(case, path, sensor, grid + len(case.times_s), aided=False,
-                   what=f"the linearity check ({grid} grid times)",
+        check_work(case, path, sensor, n, aided=False, what=what,
                    advice="shorten the output times (the check's grid spans the whole duration)")
         return check_linearity(path, sensor, times_s=list(case.times_s), dt_s=case.dt_s, baro=baro)
     from covana.aided.linearity import check_linearity_aided
 
-    # its analysis samples the forcing before and after every update, on its grid and the outputs
-    updates = sum(len(m.schedule.times(path.duration_s)) for m in aiding.measurements)
-    n = grid + len(case.times_s) + 2 * updates
-    check_work(case, path, sensor, n, what=f"the linearity check ({n} sample times)",
-               advice="lower the aiding file's rates, or shorten the trajectory")
+    check_work(case, path, sensor, n, what=what, advice="lower the aiding file's rates, or shorten the trajectory")
     return check_linearity_aided(path, sensor, aiding, times_s=list(case.times_s), dt_s=case.dt_s, baro=baro)
 
 
