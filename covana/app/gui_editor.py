@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from covana.errors import CovanaError
-from covana.sensors.terms import NOISE_UNITS, STOCHASTIC_UNITS, TERM_UNITS, _TERMS
+from covana.sensors.terms import NOISE_UNITS, STOCHASTIC_UNITS, TERM_KINDS, TERM_UNITS
 from covana.units import si_factor
 
 AXES = ("x", "y", "z")
@@ -80,7 +80,7 @@ def editable_terms(model) -> list:
     out = []
     for section, _ in GROUPS:
         obj = getattr(model, section)
-        for key, kind in _TERMS[section].items():
+        for key, kind in TERM_KINDS[section].items():
             path = f"{section}.{key}"
             if section == "initial":
                 unit = TERM_UNITS[path]
@@ -132,7 +132,7 @@ def edited_model(model, values: dict, name: str | None = None):
         if all(n == b.value for n, b in zip(new, term.boxes)):
             continue
         section, key = term.path.split(".")
-        kind = _TERMS[section][key]
+        kind = TERM_KINDS[section][key]
         if term.part is not None:
             out = out.with_term(f"{term.path}.{term.part}", new[0] if term.part == "tau" else new)
         elif kind == "scalar":

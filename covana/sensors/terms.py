@@ -32,6 +32,8 @@ them, a "1e308 deg/h" gyro bias gave sigmas of 1e154 and percentages of inf.
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 import math
 
 import numpy as np
@@ -131,6 +133,11 @@ _TERMS = {
 # the datasheet stochastic terms (any number per sensor type, each its own error source)
 _TERMS["gyro"].update(arw="white", rrw="random-walk", bias_instability="flicker", gauss_markov="gm-list")
 _TERMS["accel"].update(vrw="white", acc_rw="random-walk", bias_instability="flicker", gauss_markov="gm-list")
+
+#: The kind of every term of a sensor file, by section and key (read-only): "vec3",
+#: "mat3", "misalign", "scalar", "noise", or a datasheet term's kind
+#: (:data:`STOCHASTIC_KINDS`), for tools that lay out a sensor's terms (the GUI's editor).
+TERM_KINDS = MappingProxyType({section: MappingProxyType(keys) for section, keys in _TERMS.items()})
 
 #: The kinds of the datasheet stochastic terms (``gyro.arw``, ...) of :data:`STOCHASTIC_UNITS`.
 STOCHASTIC_KINDS = ("white", "random-walk", "flicker", "gm-list")
