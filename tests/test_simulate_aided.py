@@ -90,7 +90,7 @@ def test_design_sigma_is_the_filters_design_covariance(table, campaign):
     (dict(every_s=float("nan")), r"every_s: expected an interval"),
     (dict(rate_hz=0.0), r"rate_hz: expected a positive rate"),
     (dict(aiding=aiding_from_dict({"measurement": [{"type": "zupt", "sigma": "0.01 m/s", "rate": "3 Hz"}]})),
-     r"measurement\[0\] \(zupt\): its times are not on the 10 Hz IMU grid"),
+     r"measurement\[0\] \(zupt\): its time [0-9.]+ s is not on the 10 Hz IMU grid \(--rate-hz\)"),
     (dict(seed=-1), r"seed: expected a non-negative integer, found -1"),
     (dict(run=25), r"run: expected a run of chunk 0, 0 to 24, found 25"),
     (dict(dt_filter_s=0.0), r"dt_filter_s: expected a step > 0 s, found 0.0"),

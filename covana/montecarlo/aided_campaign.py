@@ -87,8 +87,11 @@ def _measurement_plan(ac: AidedCampaign, path, K: int, rate: float):
         m.check_path(path, t)
         k = np.rint(t * rate)
         if np.any(np.abs(k / rate - t) > 1e-9):
-            raise CovanaValueError(f"{m.where}: its times are not on the {rate:g} Hz IMU grid; choose a rate "
-                                   f"that is a multiple of the measurement rate")
+            bad = float(t[np.flatnonzero(np.abs(k / rate - t) > 1e-9)[0]])  # the first off the grid
+            raise CovanaValueError(f"{m.where}: its time {bad:g} s is not on the {rate:g} Hz IMU grid (--rate-hz); "
+                                   f"choose an IMU rate that is a multiple of the measurement rate"
+                                   + (f" ({m.schedule.rate_hz:g} Hz)" if m.schedule.rate_hz else "")
+                                   + " and holds every fix time")
         out.append(k[k <= K].astype(np.int64))
     return out
 
