@@ -489,6 +489,41 @@ def _cases() -> list[Case]:
     add("simulate-control", [*sbase, "--seed", "0", "--out", "out.csv"], out="out.csv", existing=True, exit=OK,
         finite=True, guard=True)
 
+    # ---- the aided paths of simulate, linearity and validate --checkpoint ------------------------
+    gnss = ('name = "fz-gnss"\n[[measurement]]\ntype = "gnss_position"\nsigma = "2 m"\nrate = "1 Hz"\n'
+            '[filter]\nestimate = ["gyro.bias"]\n')
+    zupt = ('name = "fz-zupt"\n[[measurement]]\ntype = "zupt"\nsigma = "0.02 m/s"\nrate = "10 Hz"\n'
+            'during = [[0, 60]]\n[filter]\nestimate = ["gyro.bias", "accel.bias"]\n')
+    asim = ["simulate", "flight", "--imu", "fog-910", "--seed", "0", "--rate-hz", "10", "--every-s", "60"]
+    add("simulate-aiding-missing", [*asim, "--aiding", "nope.toml", "--out", "out.csv"], out="out.csv",
+        existing=True, mentions="nope.toml")
+    add("simulate-aiding-rate-off-the-imu-grid", [*asim[:6], "--rate-hz", "4", "--every-s", "60", "--aiding", "a.toml",
+                                                  "--out", "out.csv"],
+        files={"a.toml": gnss.replace('"1 Hz"', '"3 Hz"')}, out="out.csv", existing=True, mentions="--rate-hz")
+    add("simulate-aiding-zupt-while-moving", [*asim, "--aiding", "a.toml", "--out", "out.csv"],
+        files={"a.toml": zupt}, out="out.csv", existing=True, mentions="zupt")
+    add("simulate-aiding-every-beyond-the-aiding", ["simulate", "stationary", "--imu", "fog-910", "--seed", "0",
+                                                   "--rate-hz", "10", "--every-s", "120", "--aiding", "a.toml",
+                                                   "--out", "out.csv"],
+        files={"a.toml": zupt}, out="out.csv", existing=True, mentions="--every-s")
+    add("simulate-aiding-control", ["simulate", "stationary", "--imu", "fog-910", "--seed", "0", "--rate-hz", "10",
+                                    "--every-s", "30", "--aiding", "a.toml", "--out", "out.csv"],
+        files={"a.toml": zupt}, out="out.csv", existing=True, exit=OK, finite=True, guard=True)
+    alin = ["linearity", "flight", "--imu", "fog-910", "--times", "300"]
+    add("linearity-aiding-rate-above-the-model", [*alin, "--aiding", "a.toml"],
+        files={"a.toml": gnss.replace('"1 Hz"', '"50 Hz"')}, mentions="rate")
+    add("linearity-aiding-unknown-state", [*alin, "--aiding", "a.toml"],
+        files={"a.toml": gnss.replace('"gyro.bias"', '"gyro.no_such_term"')}, mentions="gyro.no_such_term")
+    add("linearity-aiding-control", [*alin, "--aiding", "a.toml"], files={"a.toml": gnss}, exit=OK_OR_FAIL,
+        guard=True)
+    aval = ["validate", "stationary", "--imu", "fog-910", "--times", "60", "--rate-hz", "10", "--workers", "1",
+            "--runs", "2", "--aiding", "a.toml"]
+    add("validate-aiding-checkpoint-is-a-file", [*aval, "--checkpoint", "f.txt"],
+        files={"a.toml": zupt, "f.txt": "a file\n"}, mentions="--checkpoint", guard=True)
+    add("validate-aiding-checkpoint-of-a-free-campaign", [*aval, "--checkpoint", "ck"],
+        files={"a.toml": zupt, "ck": DIR, "ck/manifest.json": json.dumps({"format": "covana-montecarlo-checkpoint"})},
+        mentions="--checkpoint", guard=True)
+
     # ---- gui --------------------------------------------------------------------------------
     for v in ("0", "-1", "70000", "abc", "8501.5"):
         add(f"gui-port-{v}", ["gui", "--port", v, "--headless"], mentions="--port")
