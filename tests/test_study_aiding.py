@@ -108,3 +108,32 @@ def test_report_shows_the_aided_history_and_the_outage(tmp_path):
     h = a.sigma().set_index("time_s").horiz_m
     # the outage table's numbers are the analysis's (4 significant figures in the page)
     assert f"{h[360.0]:.4g}" in md or f"{h[360.0]:.3g}" in md
+
+
+def test_coinciding_design_curves_show_both_colours():
+    """Two filters that differ only in a term they estimate quickly (the gyro bias prior,
+    15 vs 25 deg/h, of fog-910 and dtg-t100 with the same accelerometers) believe nearly
+    the same after the first minute: their dashed design curves are drawn with the same
+    dash and gap but offset by one dash, so where they coincide both colours show."""
+    from covana.aided.aiding import load_aiding
+    from covana.aided.closed_loop import analyse_aided
+    from covana.nav.strapdown import BaroLoop
+    from covana.nav.trajectory import load_path
+    from covana.report.aided_figures import fig_aided_history, history_times
+    from covana.sensors.catalogue import load_sensor
+
+    path = load_path("flight")
+    aiding = load_aiding(EXAMPLES / "aiding-gnss-outage.toml")
+    times = history_times(path.duration_s, aiding)[::4]
+    baro = BaroLoop.at_path_start(path, 100.0)
+    analyses = {s: analyse_aided(path, load_sensor(s), aiding, times_s=times, baro=baro)
+                for s in ("fog-910", "dtg-t100")}
+    a, b = (analyses[s].design_sigma().horiz_m.to_numpy() for s in analyses)
+    late = times >= 100.0
+    assert np.all(np.abs(a - b)[late] <= 0.02 * a[late])  # the case really coincides
+    fig = fig_aided_history(analyses, title="t")
+    lines = {ln.get_label(): ln for ln in fig.axes[0].get_lines()}
+    fog, dtg = lines["fog-910: design"], lines["dtg-t100: design"]
+    (o1, seq1), (o2, seq2) = fog._unscaled_dash_pattern, dtg._unscaled_dash_pattern
+    assert list(seq1) == list(seq2) and seq1[0] == seq1[1]  # one dash, one gap of the same length
+    assert abs(o2 - o1) == seq1[0]  # offset by one dash: the gaps of one are the dashes of the other

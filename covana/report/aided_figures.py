@@ -59,18 +59,24 @@ def fig_aided_history(analyses: dict, *, title: str):
     handles = []
     curves = {n: [] for n in names}
     zoom = axd["zoom"]
-    for (s_label, an), color in zip(analyses.items(), colors):
+    # the design curves' dashes interleave (each sensor's offset by one dash): two filters
+    # that believe the same (sensors differing only in terms the filter neither estimates
+    # nor models) show both colours instead of the last one drawn
+    n_s = len(analyses)
+    dash = 3.0
+    for k, ((s_label, an), color) in enumerate(zip(analyses.items(), colors)):
         true, design = an.sigma(), an.design_sigma()
         t = true.time_s.to_numpy()
+        ls = (k * dash, (dash, dash * max(1, n_s - 1)))
         for ax, col in zip(axs, names):
             h1, = ax.plot(t, true[col], color=color, lw=1.2, label=f"{s_label}: true")
-            h2, = ax.plot(t, design[col], color=color, lw=1.0, ls="--", label=f"{s_label}: design")
+            h2, = ax.plot(t, design[col], color=color, lw=1.0, ls=ls, label=f"{s_label}: design")
             curves[col] += [true[col].to_numpy(), design[col].to_numpy()]
             if col == names[0]:
                 handles += [h1, h2]
         w = (t >= z0) & (t <= z1)
         zoom.plot(t[w], true.horiz_m.to_numpy()[w], color=color, lw=1.2, marker=".", ms=3)
-        zoom.plot(t[w], design.horiz_m.to_numpy()[w], color=color, lw=1.0, ls="--")
+        zoom.plot(t[w], design.horiz_m.to_numpy()[w], color=color, lw=1.0, ls=ls)
     t_all = first.time_s
     for ax, (col, ylabel) in zip(axs, _PANELS):
         ax.set_yscale("log")
