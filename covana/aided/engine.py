@@ -88,9 +88,9 @@ class _Composite:
 
     The truth's transition is held as Phi and, per joint source, its shaping states'
     Gamma and alpha; the design's as Phi (the same nav block: the design's F is the
-    truth's) with its filter states' input B and diagonal D, its noise only once a
-    step has any (a filter without process noise, such as one that estimates
-    constants only, has none to compose)."""
+    truth's) with its filter states' input B and diagonal D, and its noise Qf
+    (composed only for a design with process noise: one that estimates constants
+    only has none, and Qf stays zero)."""
 
     def __init__(self, n_seg, n, nf, P, Jt):
         na, m = n + R_MAX, nf - n
@@ -102,26 +102,21 @@ class _Composite:
         self.B = np.zeros((n_seg, n, m))
         self.D = np.ones((n_seg, m))
         self.Qf = np.zeros((n_seg, nf, nf))
-        #: the design's interval noise is still zero (a filter without process noise)
-        self.qf_zero = True
 
-    _FIELDS = ("Phi", "U", "Gam", "alp", "Qx", "B", "D", "Qf", "qf_zero")
+    _FIELDS = ("Phi", "U", "Gam", "alp", "Qx", "B", "D", "Qf")
 
     def take(self, q: int) -> dict:
-        return {k: getattr(self, k)[q].copy() if k != "qf_zero" else self.qf_zero for k in self._FIELDS}
+        return {k: getattr(self, k)[q].copy() for k in self._FIELDS}
 
     def put(self, q: int, carry: dict) -> None:
         for k, v in carry.items():
-            if k == "qf_zero":
-                self.qf_zero = self.qf_zero and v
-            else:
-                getattr(self, k)[q] = v
+            getattr(self, k)[q] = v
 
-    def apply(self, sg, Phi, U, Gam, alp, Qa, Bf, Df, Qf, n, active, qf_zero):
+    def apply(self, sg, Phi, U, Gam, alp, Qa, Bf, Df, Qf, n, active, process_noise):
         """Compose one step (its arrays) after the intervals ``sg`` so far; the noise of the
         joint sources ``active`` only (a slice: the others have none, an aid's white noise),
         through the step's augmented transition [[Phi, Gamma], [0, alpha]]; the design's
-        through [[Phi, Bf], [0, Df]] (``qf_zero``: the step adds no design noise)."""
+        through [[Phi, Bf], [0, Df]] (its noise Qf only with ``process_noise``)."""
         k = len(sg)
         if sg[-1] - sg[0] + 1 == k:  # consecutive intervals (the usual case): views, not copies
             sg = slice(int(sg[0]), int(sg[-1]) + 1)
@@ -139,14 +134,9 @@ class _Composite:
                 Qx = self.Qx[sg]
                 Qx[:, active] = Pa @ Qx[:, active] @ np.swapaxes(Pa, 2, 3) + Qa[:, active]
                 self.Qx[sg] = Qx
-        if not (self.qf_zero and qf_zero):
-            m = np.arange(n, Phif_n := n + Df.shape[1])
-            Phif = np.zeros((k, Phif_n, Phif_n))
-            Phif[:, :n, :n] = Phi
-            Phif[:, :n, n:] = Bf
-            Phif[:, m, m] = Df
+        if process_noise:
+            Phif = _design_transition(Phi, Bf, Df)
             self.Qf[sg] = Phif @ self.Qf[sg] @ np.swapaxes(Phif, 1, 2) + Qf
-            self.qf_zero = False
         self.Gam[sg] = Phi[:, None] @ self.Gam[sg] + Gam * self.alp[sg][:, :, None, :]
         self.alp[sg] = self.alp[sg] * alp
         self.B[sg] = Phi @ self.B[sg] + Bf * self.D[sg][:, None, :]
@@ -164,15 +154,21 @@ class _Composite:
         Pa[:, :, n + r, n + r] = self.alp
         return Pa
 
-    def design(self, n):
+    def design(self):
         """The design's interval transition Phi_f, (n_seg, nf, nf)."""
-        n_seg, m = self.D.shape
-        Phif = np.zeros((n_seg, n + m, n + m))
-        Phif[:, :n, :n] = self.Phi
-        Phif[:, :n, n:] = self.B
-        r = n + np.arange(m)
-        Phif[:, r, r] = self.D
-        return Phif
+        return _design_transition(self.Phi, self.B, self.D)
+
+
+def _design_transition(Phi, B, D):
+    """The design's transition [[Phi, B], [0, diag(D)]] of a stack: Phi (K, n, n), the
+    filter states' input B (K, n, m) and their diagonal transition D (K, m)."""
+    K, n, m = B.shape
+    Phif = np.zeros((K, n + m, n + m))
+    Phif[:, :n, :n] = Phi
+    Phif[:, :n, n:] = B
+    r = n + np.arange(m)
+    Phif[:, r, r] = D
+    return Phif
 
 
 def _measurement_maps(ms, J: int, Jt: int, n: int):
@@ -282,9 +278,9 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
         U[:, :, est_const] = 0.0  # the design carries the same input: no error enters
         Gam, alp, Qa = _source_steps(noise, ms, F, Gm, dt, n)
         m = np.arange(n, nf)
-        return Phi, U, Gam, alp, Qa, Phif[:, :n, n:], Phif[:, m, m], Qf, not design.process_noise
+        return Phi, U, Gam, alp, Qa, Phif[:, :n, n:], Phif[:, m, m], Qf
 
-    def _chunk(c0, c1, Phi, U, Gam, alp, Qa, Bf, Df, Qf, qf_zero):
+    def _chunk(c0, c1, Phi, U, Gam, alp, Qa, Bf, Df, Qf):
         """Compose the chunk's intervals and run its events (the main thread)."""
         nonlocal carry, carry_seg
         # intervals: step s ends at grid s + 1 and belongs to the interval closed by event ev[q] >= s + 1
@@ -302,7 +298,7 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
         for l in range(int(loc.max()) + 1):
             idx = np.flatnonzero(loc == l)
             comp.apply(local[idx], Phi[idx], U[idx], Gam[idx], alp[idx], Qa[idx], Bf[idx], Df[idx], Qf[idx], n,
-                       active, qf_zero)
+                       active, design.process_noise)
         complete = ev[q0:q0 + n_seg] <= c1
         nc = int(complete.sum())
         if nc < n_seg:
@@ -311,7 +307,7 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             carry, carry_seg = None, -1
         if nc:
             Pa = comp.augmented(n)[:nc]
-            Phif_i, Qx = comp.design(n)[:nc], comp.Qx[:nc]
+            Phif_i, Qx = comp.design()[:nc], comp.Qx[:nc]
             D = M[None] @ Pa - Phif_i[:, None] @ M[None]  # (nc, Jt, nf, na)
             QMt = Qx @ Mt[None]
             MQMt = M[None] @ QMt
