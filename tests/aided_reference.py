@@ -96,7 +96,9 @@ def merged_sensor(truth_sensor, assumed: dict):
     return sensor_from_dict(d)
 
 
-def _expm_van_loan(A, Qc, dt):
+def expm_van_loan(A, Qc, dt):
+    """Phi and the symmetrised Qd of one step of x-dot = A x + w, cov(w) = Qc, by one scipy
+    expm of the Van Loan block matrix [[-A, Qc], [0, A^T]] dt."""
     N = A.shape[0]
     M = np.zeros((2 * N, 2 * N))
     M[:N, :N] = -A
@@ -293,11 +295,11 @@ def reference_aided(path, sensor, assumed: dict, estimate, measurements, *, time
                 Ff[rows, rows] = -1.0 / a.tau_s
             Qf[rows, rows] = a.q
         A[np.ix_(iz, iz)] = Ff
-        PhiY, QdY = _expm_van_loan(A, Qc, dt)
+        PhiY, QdY = expm_van_loan(A, Qc, dt)
         PY = PhiY @ PY @ PhiY.T + QdY
         PY = 0.5 * (PY + PY.T)
         # the design covariance: the filter's own Van Loan (its Qc differs from the truth's)
-        Phif, Qdf = _expm_van_loan(Ff, Qf, dt)
+        Phif, Qdf = expm_van_loan(Ff, Qf, dt)
         Pf = Phif @ Pf @ Phif.T + Qdf
         Pf = 0.5 * (Pf + Pf.T)
         update(k + 1)

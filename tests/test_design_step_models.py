@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
+
+from aided_reference import expm_van_loan
 
 from covana.aided.design import FilterDesign
 from covana.lincov.discretize import van_loan
@@ -59,17 +60,6 @@ def _continuous(design, F, GB, Gm):
     return Ff, Qc
 
 
-def _expm_van_loan(A, Qc, h):
-    N = A.shape[0]
-    M = np.zeros((2 * N, 2 * N))
-    M[:N, :N] = -A
-    M[:N, N:] = Qc
-    M[N:, N:] = A.T
-    E = expm(M * h)
-    Phi = E[N:, N:].T
-    return Phi, Phi @ E[:N, N:]
-
-
 @pytest.fixture(scope="module")
 def steps():
     path = load_path("flight")
@@ -91,9 +81,9 @@ def _reference(design, F, GB, Gm, dt):
     Phi, Qd = [], []
     for k in range(len(dt)):
         A, Qc = _continuous(design, F[k], GB[k], Gm[k])
-        p, q = _expm_van_loan(A, Qc, dt[k])
+        p, q = expm_van_loan(A, Qc, dt[k])
         Phi.append(p)
-        Qd.append(0.5 * (q + q.T))
+        Qd.append(q)
     return np.array(Phi), np.array(Qd)
 
 
