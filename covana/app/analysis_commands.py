@@ -291,9 +291,8 @@ def cmd_propagate(args) -> int:
 def cmd_linearity(args) -> int:
     import pandas as pd
 
-    from covana.lincov.linearity import check_linearity
-
     from covana.app.case_check import linearity_outputs
+    from covana.lincov.linearity import check_linearity
 
     path, sensor = _load_case(args, args.times)
     baro = _baro(args, path)
