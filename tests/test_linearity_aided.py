@@ -139,9 +139,8 @@ def test_its_riccati_is_the_analysis():
         "filter": {"estimate": ["gyro.bias", "accel.bias", "gyro.scale_factor", "accel.random_bias"]}})
     knots = np.array([0.0, 50.0, 100.5, 160.0, 200.0, 300.0])
     an = analyse_aided(path, load_sensor("dtg-t100"), aiding, times_s=knots)
-    grid, slot = L.analysis_grid(an, path, aiding, knots)
-    m, P = L.closed_loop_mean(an, path, aiding, grid, slot, np.zeros((len(grid) - 1, 3)),
-                              default_baro("default", path), WGS84)
+    K = len(an.info["grid"]) - 1
+    m, P = L.closed_loop_mean(an, path, aiding, np.zeros((K, 3)), default_baro("default", path), WGS84)
     d = np.sqrt(np.einsum("tii,tjj->tij", an.P_design, an.P_design))
     ok = d > 0
     assert (np.abs(P - an.P_design)[ok] / d[ok]).max() < 1e-9

@@ -88,6 +88,12 @@ class AidedAnalysis(Analysis):
         The filter's own covariance at the output times.
     design : FilterDesign
     aiding : Aiding
+
+    ``info`` holds, beside ``n_steps``, ``dt_s``, ``baro`` and ``unmodelled``, the
+    event plan the propagation ran on (`_event_plan`): ``grid`` (the model grid),
+    ``slot`` (each grid point's output index, -1: none) and ``due`` (the
+    measurements updated at each grid point and their H), for analyses that
+    follow the same filter (:mod:`covana.aided.linearity`).
     """
 
     P_design: np.ndarray = None
@@ -107,6 +113,36 @@ class AidedAnalysis(Analysis):
             out[cols] = np.where(design[cols].to_numpy() > 0, true[cols].to_numpy() / design[cols].to_numpy(),
                                  np.nan)
         return out
+
+
+def _event_plan(path, ms, times_s, dt_s: float, n: int, earth):
+    """The model grid (every measurement and output time a node), the output times'
+    grid indices, each grid point's output slot (-1: none) and the measurements due
+    at each grid point, ``{grid index: [(measurement index, H_nav), ...]}``, with their
+    H at those times (checked against the path: a ZUPT while moving is refused)."""
+    T = float(path.duration_s)
+    m_times = []
+    for m in ms:
+        t = m.schedule.times(T, where=m.where)
+        m.check_path(path, t)
+        m_times.append(t)
+    events = np.concatenate(m_times + ([times_s] if times_s is not None else []))
+    grid = _model_grid(T, dt_s, np.unique(events) if events.size else None)
+    if times_s is None:
+        out_idx = np.arange(len(grid))
+    else:
+        out_idx = np.minimum(np.searchsorted(grid, times_s - 1e-7), len(grid) - 1)
+    slot = np.full(len(grid), -1)
+    slot[out_idx] = np.arange(len(out_idx))
+    due: dict[int, list] = {}
+    for i, (m, t) in enumerate(zip(ms, m_times)):
+        if not len(t):
+            continue
+        g = np.minimum(np.searchsorted(grid, t - 1e-7), len(grid) - 1)
+        Hm = m.H(path.evaluate(t), n, earth=earth)
+        for k, gk in enumerate(g):
+            due.setdefault(int(gk), []).append((i, Hm[k]))
+    return grid, out_idx, slot, due
 
 
 def analyse_aided(path, sensor, aiding, *, times_s=None, dt_s: float | None = None, baro="default",
@@ -158,29 +194,7 @@ def analyse_aided(path, sensor, aiding, *, times_s=None, dt_s: float | None = No
     n = 9 if baro is None else 10
     design = FilterDesign(truth, assumed, spec.estimate, n, where=f"{aiding.source}: filter.estimate")
     ms = aiding.measurements
-    m_times = []
-    for m in ms:
-        t = m.schedule.times(T, where=m.where)
-        m.check_path(path, t)
-        m_times.append(t)
-    events = np.concatenate(m_times + ([times_s] if times_s is not None else []))
-    grid = _model_grid(T, float(dt_s), np.unique(events) if events.size else None)
-    if times_s is None:
-        out_idx = np.arange(len(grid))
-    else:
-        out_idx = np.minimum(np.searchsorted(grid, times_s - 1e-7), len(grid) - 1)
-    slot = np.full(len(grid), -1)
-    slot[out_idx] = np.arange(len(out_idx))
-    # measurements due at each grid point, with their H at those times
-    due: dict[int, list] = {}
-    for i, (m, t) in enumerate(zip(ms, m_times)):
-        if not len(t):
-            continue
-        g = np.minimum(np.searchsorted(grid, t - 1e-7), len(grid) - 1)
-        Hm = m.H(path.evaluate(t), n, earth=earth)
-        for k, gk in enumerate(g):
-            due.setdefault(int(gk), []).append((i, Hm[k]))
-
+    grid, out_idx, slot, due = _event_plan(path, ms, times_s, float(dt_s), n, earth)
     nf, n_out = design.n, len(out_idx)
     ref0 = path.evaluate(np.array([0.0]))
     lat0, h0, C0, e0 = float(ref0.lat_rad[0]), float(ref0.h_m[0]), ref0.C_nb[0], ref0.euler_rad[0]
@@ -201,6 +215,6 @@ def analyse_aided(path, sensor, aiding, *, times_s=None, dt_s: float | None = No
     return AidedAnalysis(time_s=grid[out_idx], sources=AidedSources(truth, ms), S=S_out, P_noise=P_out, H=H,
                          states=states, reference=ref_out,
                          info={"n_steps": len(grid) - 1, "dt_s": float(dt_s), "baro": baro,
-                               "unmodelled": design.unmodelled},
+                               "unmodelled": design.unmodelled, "grid": grid, "slot": slot, "due": due},
                          quantities=QUANTITIES + tuple(q for q, _, _ in extra),
                          P_design=Pd_out, design=design, aiding=aiding)

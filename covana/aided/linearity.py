@@ -54,7 +54,7 @@ from covana.lincov.discretize import van_loan
 from covana.lincov.error_model import specific_force_n
 from covana.lincov.linearity import (DEFAULT_THRESHOLD, LinearityCheck, check_threshold, compare_means,
                                      forcing_grid, forcing_step, tilt_forcing)
-from covana.lincov.propagate import _model_grid, _step_averages, default_baro, output_times
+from covana.lincov.propagate import _step_averages, default_baro, output_times
 from covana.nav.earth import WGS84, Ellipsoid
 
 #: Longest lead (s) of the before-update sample of the forcing.
@@ -103,11 +103,11 @@ def check_linearity_aided(path, sensor, aiding, *, times_s, dt_s: float | None =
             progress(done, 2 * total)
 
     a = analyse_aided(path, sensor, aiding, times_s=knots, dt_s=dt_s, baro=baro, earth=earth, progress=report)
-    grid, slot = analysis_grid(a, path, aiding, knots)
+    grid = a.info["grid"]
     b = knot_forcing(a, updates, before, earth)
     u = step_forcing(grid, a.time_s, *b)
     Kn = len(grid) - 1
-    m, _ = closed_loop_mean(a, path, aiding, grid, slot, u, baro, earth,
+    m, _ = closed_loop_mean(a, path, aiding, u, baro, earth,
                             progress=None if progress is None else (lambda d, t: progress(Kn + d, 2 * Kn)))
     rows = np.searchsorted(a.time_s, times - 1e-7)
     return compare_means(np.einsum("tqn,tn->tq", a.H[rows], m[rows]), a.quantities, a.time_s[rows],
@@ -129,21 +129,6 @@ def _before_times(updates, dt_s) -> np.ndarray:
         delta = min(delta, 0.01 * float(dt_s))
     t = updates - delta
     return t[t > 0]
-
-
-def analysis_grid(a, path, aiding, knots):
-    """The model grid of ``a`` (:func:`analyse_aided` at ``knots``) and each grid point's
-    output slot (-1: none), rebuilt as analyse_aided builds them."""
-    T = float(path.duration_s)
-    knots = output_times(knots, T)
-    events = np.concatenate([m.schedule.times(T, where=m.where) for m in aiding.measurements] + [knots])
-    grid = _model_grid(T, float(a.info["dt_s"]), np.unique(events))
-    out = np.minimum(np.searchsorted(grid, knots - 1e-7), len(grid) - 1)
-    if not np.array_equal(grid[out], a.time_s):
-        raise RuntimeError("the rebuilt model grid differs from analyse_aided's")
-    slot = np.full(len(grid), -1)
-    slot[out] = np.arange(len(out))
-    return grid, slot
 
 
 def knot_forcing(a, updates, before, earth):
@@ -173,25 +158,22 @@ def step_forcing(grid, knot_t, b, left) -> np.ndarray:
     return 0.5 * (start[:-1] + end[1:])
 
 
-def closed_loop_mean(a, path, aiding, grid, slot, u, baro, earth, *, progress=None):
+def closed_loop_mean(a, path, aiding, u, baro, earth, *, progress=None):
     """The mean response m (n_out, n_f) to the step inputs ``u`` (K, 3) on the velocity rows
-    through the closed loop, and the filter's covariance (n_out, n_f, n_f) at the slots."""
+    through the closed loop, on the analysis' own model grid and updates (``a.info``), and
+    the filter's covariance (n_out, n_f, n_f) at its output times."""
+    grid, slot = a.info["grid"], a.info["slot"]
     design = a.design
     truth = design.truth
     n, nf = design.n_nav, design.n
-    T = float(path.duration_s)
+    # the analysis' own updates (the same order), with the filter's H_f and assumed R
+    Ra = [np.diag(np.asarray(m.sigma_assumed, float) ** 2) for m in aiding.measurements]
     due: dict[int, list] = {}
-    for m in aiding.measurements:
-        t = m.schedule.times(T, where=m.where)
-        if not len(t):
-            continue
-        g = np.minimum(np.searchsorted(grid, t - 1e-7), len(grid) - 1)
-        Hm = m.H(path.evaluate(t), n, earth=earth)
-        Ra = np.diag(np.asarray(m.sigma_assumed, float) ** 2)
-        for k, gk in enumerate(g):
-            Hf = np.zeros((Hm.shape[1], nf))
-            Hf[:, :n] = Hm[k]
-            due.setdefault(int(gk), []).append((Hf, Ra))
+    for g, updates in a.info["due"].items():
+        for i, H_nav in updates:
+            Hf = np.zeros((H_nav.shape[0], nf))
+            Hf[:, :n] = H_nav
+            due.setdefault(g, []).append((Hf, Ra[i]))
     ref0 = path.evaluate(np.array([0.0]))
     Pf = design.initial_covariance(float(ref0.lat_rad[0]), float(ref0.h_m[0]), ref0.C_nb[0], ref0.euler_rad[0],
                                    earth=earth)
