@@ -115,6 +115,48 @@ class AidedAnalysis(Analysis):
         return out
 
 
+def aided_design(sensor, aiding, n_nav: int):
+    """The truth's sources (``include_zero``: the filter's parameter order) and the
+    filter's design: the assumed sensor is ``[filter.assumed]`` over the truth (or over
+    the design sensor of an aiding designed for another sensor), the states those of
+    ``[filter.estimate]``; both sensors' terms checked.
+
+    Returns
+    -------
+    (SourceSet, FilterDesign)
+    """
+    truth = SourceSet(sensor, include_zero=True)
+    _check_sources(truth)
+    spec = aiding.filter
+    base = sensor if spec.design_sensor is None else spec.design_sensor
+    assumed = SourceSet(assumed_sensor(base, spec.assumed, source=f"{aiding.source}: filter.assumed"),
+                        include_zero=True)
+    _check_sources(assumed)
+    return truth, FilterDesign(truth, assumed, spec.estimate, n_nav, where=f"{aiding.source}: filter.estimate")
+
+
+def aided_model(path, sensor, aiding, dt_s, baro, *, name: str = "dt_s"):
+    """:func:`aided_design` and the model step of an aided analysis, checked: default
+    0.1 s moving, at rest min(10 s, 1 / the highest measurement rate) (``name`` names it
+    in messages), against the discretization's limits and the measurement rates.
+
+    Returns
+    -------
+    (SourceSet, FilterDesign, float)
+    """
+    truth, design = aided_design(sensor, aiding, 9 if baro is None else 10)
+    T = float(path.duration_s)
+    moving = not is_stationary(path)
+    if dt_s is None:
+        dt_s, name = default_model_step(T, moving=moving), f"{name} (the default)"
+        if not moving and aiding.max_rate_hz > 0:
+            dt_s = min(dt_s, 1.0 / aiding.max_rate_hz)
+    noise = truth.noise + design.assumed.noise
+    dt_s = check_model_step(dt_s, T, moving=moving, baro=baro, noise=noise, name=name)
+    check_rates(aiding, dt_s, name=name)
+    return truth, design, dt_s
+
+
 def _event_plan(path, ms, times_s, dt_s: float, n: int, earth):
     """The model grid (every measurement and output time a node), the output times'
     grid indices, each grid point's output slot (-1: none) and the measurements due
@@ -173,26 +215,11 @@ def analyse_aided(path, sensor, aiding, *, times_s=None, dt_s: float | None = No
     -------
     AidedAnalysis
     """
-    truth = SourceSet(sensor, include_zero=True)
-    _check_sources(truth)
-    spec = aiding.filter
-    base = sensor if spec.design_sensor is None else spec.design_sensor
-    assumed = SourceSet(assumed_sensor(base, spec.assumed, source=f"{aiding.source}: filter.assumed"),
-                        include_zero=True)
-    _check_sources(assumed)
     T = float(path.duration_s)
     times_s = output_times(times_s, T)
     baro = default_baro(baro, path, earth=earth)
-    moving = not is_stationary(path)
-    name = "dt_s"
-    if dt_s is None:
-        dt_s, name = default_model_step(T, moving=moving), "dt_s (the default)"
-        if not moving and aiding.max_rate_hz > 0:
-            dt_s = min(dt_s, 1.0 / aiding.max_rate_hz)
-    dt_s = check_model_step(dt_s, T, moving=moving, baro=baro, noise=truth.noise + assumed.noise, name=name)
-    check_rates(aiding, dt_s, name=name)
-    n = 9 if baro is None else 10
-    design = FilterDesign(truth, assumed, spec.estimate, n, where=f"{aiding.source}: filter.estimate")
+    truth, design, dt_s = aided_model(path, sensor, aiding, dt_s, baro)
+    n = design.n_nav
     ms = aiding.measurements
     grid, out_idx, slot, due = _event_plan(path, ms, times_s, float(dt_s), n, earth)
     nf, n_out = design.n, len(out_idx)

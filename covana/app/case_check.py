@@ -56,26 +56,14 @@ PAGE = Wording("the model step", ("the model step", "raise the model step (0: th
                "aiding", None, None)
 
 
-def _aided_counts(path, sensor, aiding, dt_s, *, moving: bool, baro, name: str, n_nav: int):
-    """The model step (the aided default at rest: at most 1 / the highest rate), checked, and
-    (n_filter, n_params, n_sources, n_updates, update times) of an aided analysis."""
-    from covana.aided.design import FilterDesign, assumed_sensor, check_rates
-    from covana.lincov.propagate import check_model_step, default_model_step
-    from covana.sensors.sources import SourceSet
+def _aided_counts(path, sensor, aiding, dt_s, *, baro, name: str):
+    """The model step (:func:`covana.aided.closed_loop.aided_model`: the aided default at
+    rest is at most 1 / the highest rate), checked, and (n_filter, n_params, n_sources,
+    n_updates, update times) of an aided analysis."""
+    from covana.aided.closed_loop import aided_model
 
-    truth = SourceSet(sensor, include_zero=True)
-    spec = aiding.filter
-    base = sensor if spec.design_sensor is None else spec.design_sensor
-    assumed = SourceSet(assumed_sensor(base, spec.assumed, source=f"{aiding.source}: filter.assumed"),
-                        include_zero=True)
+    truth, design, dt_s = aided_model(path, sensor, aiding, dt_s, baro, name=name)
     T = float(path.duration_s)
-    if dt_s is None:
-        dt_s, name = default_model_step(T, moving=moving), f"{name} (the default)"
-        if not moving and aiding.max_rate_hz > 0:
-            dt_s = min(dt_s, 1.0 / aiding.max_rate_hz)
-    dt_s = check_model_step(dt_s, T, moving=moving, baro=baro, noise=truth.noise + assumed.noise, name=name)
-    check_rates(aiding, dt_s, name=name)
-    design = FilterDesign(truth, assumed, spec.estimate, n_nav, where=f"{aiding.source}: filter.estimate")
     times = [m.schedule.times(T, where=m.where) for m in aiding.measurements]
     n_updates = sum(len(t) for t in times)
     at = np.unique(np.concatenate(times)) if times else np.zeros(0)
@@ -88,8 +76,7 @@ def _aided(path, sensor, aiding, *, dt_s, n_outputs, baro, by, what, scenario_na
 
     moving = not is_stationary(path)
     n = 9 if baro is None else 10
-    dt, (nf, n_params, n_sources, n_updates, at) = _aided_counts(path, sensor, aiding, dt_s, moving=moving,
-                                                                 baro=baro, name=name, n_nav=n)
+    dt, (nf, n_params, n_sources, n_updates, at) = _aided_counts(path, sensor, aiding, dt_s, baro=baro, name=name)
     text = (f"{what} with {n_updates} measurement update{'s' if n_updates != 1 else ''} of {aiding.name!r} "
             f"over {path.duration_s:g} s of {scenario_name!r} at a {dt:g} s model step")
     work = aided_work(text, path.duration_s, dt, n_outputs, n_updates, n_nav=n, n_filter=nf, n_params=n_params,

@@ -62,18 +62,12 @@ class AidedCampaign:
 
 def _design(ac: AidedCampaign, path):
     """The truth's SourceSet (include_zero, the filter's parameter order), the design and n."""
-    from covana.aided.design import FilterDesign, assumed_sensor
+    from covana.aided.closed_loop import aided_design
     from covana.sensors.catalogue import load_sensor
-    from covana.sensors.sources import SourceSet
 
-    sensor = load_sensor(ac.campaign.sensor)
-    truth = SourceSet(sensor, include_zero=True)
-    spec = ac.aiding.filter
-    assumed = SourceSet(assumed_sensor(sensor, spec.assumed, source=f"{ac.aiding.source}: filter.assumed"),
-                        include_zero=True)
     n = 9 if ac.campaign.baro_tau_s is None else 10
-    return truth, FilterDesign(truth, assumed, spec.estimate, n,
-                               where=f"{ac.aiding.source}: filter.estimate"), n
+    truth, design = aided_design(load_sensor(ac.campaign.sensor), ac.aiding, n)
+    return truth, design, n
 
 
 def _measurement_plan(ac: AidedCampaign, path, K: int, rate: float):
