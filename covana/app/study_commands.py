@@ -92,6 +92,51 @@ def cmd_report(args) -> int:
     return 0
 
 
+def check_bind(address: str, port: int) -> None:
+    """Refuse, before Streamlit starts, an ``--address`` that does not resolve or is not this
+    machine's, and a ``--port`` already in use: bind (and close) a socket as Streamlit's server
+    then does (``streamlit.web.server.starlette``: IPv6 for an address with a colon, else IPv4,
+    SO_REUSEADDR), on every address the name resolves to."""
+    import errno
+    import socket
+
+    shown = address if len(address) <= 60 else f"{address[:40]}... ({len(address)} characters)"
+    if len(address) > 253:
+        raise CovanaValueError(f"--address: expected a host name of at most 253 characters or an IP address, "
+                               f"found {shown!r}")
+    try:
+        family = socket.AF_INET6 if ":" in address else socket.AF_INET
+        found = socket.getaddrinfo(address, port, family, socket.SOCK_STREAM, 0, socket.AI_PASSIVE)
+    except UnicodeError:  # IDNA: an empty label, or one over 63 characters
+        raise CovanaValueError(f"--address: expected a host name (dot-separated labels of 1..63 characters) or an "
+                               f"IP address such as 127.0.0.1, found {shown!r}") from None
+    except OSError as exc:
+        raise CovanaValueError(f"--address: {shown!r} does not resolve to an address ({exc.strerror or exc}); "
+                               "give an address of this machine such as 127.0.0.1") from None
+    for family, kind, proto, _, sockaddr in dict.fromkeys(found):
+        try:
+            sock = socket.socket(family, kind, proto)
+        except OSError as exc:
+            raise CovanaValueError(f"--address: this machine has no {family.name} sockets ({exc.strerror}), "
+                                   f"found {shown!r}") from None
+        with sock:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as Streamlit: a TIME_WAIT port is free
+            if family == socket.AF_INET6:
+                sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_V6ONLY, 0)  # as Streamlit: IPv4 clients too
+            try:
+                sock.bind(sockaddr)
+            except OSError as exc:
+                where = f"{sockaddr[0]} port {port}"
+                if exc.errno == errno.EADDRINUSE:
+                    raise CovanaValueError(f"--port: {port} is already in use on {sockaddr[0]}; choose another "
+                                           "--port (or end the server on it)") from None
+                if exc.errno == errno.EACCES:
+                    raise CovanaValueError(f"--port: binding {where} is not permitted ({exc.strerror}); "
+                                           "choose a port above 1023") from None
+                raise CovanaValueError(f"--address: cannot listen on {where} ({exc.strerror}): expected an "
+                                       f"address of this machine such as 127.0.0.1, found {shown!r}") from None
+
+
 def cmd_gui(args) -> int:
     """Serve the page with Streamlit until interrupted; returns Streamlit's exit status.
 
@@ -113,6 +158,8 @@ def cmd_gui(args) -> int:
     address = str(getattr(args, "address", "127.0.0.1")).strip()
     if not address or any(c.isspace() for c in address):
         raise CovanaValueError(f"--address: expected a host name or IP address such as 127.0.0.1, found {address!r}")
+    if not address.startswith("unix://"):  # Streamlit's socket-file form binds no TCP address
+        check_bind(address, args.port)
     # loopback unless asked otherwise; the viewer's toolbar (no Deploy button)
     cmd = [sys.executable, "-m", "streamlit", "run", str(APP), "--server.port", str(args.port),
            "--server.address", address, "--client.toolbarMode", "viewer",
