@@ -71,14 +71,18 @@ def _design(ac: AidedCampaign, path):
 
 
 def _measurement_plan(ac: AidedCampaign, path, K: int, rate: float):
-    """Per measurement: its IMU sample indices within [0, K] (on the IMU grid)."""
-    from covana.montecarlo.ekf import measurement_rows
+    """Per measurement: its IMU sample indices within [0, K] (on the IMU grid).  Its H is
+    checked against the output rows the simulated residual is taken from (``check_rows``)."""
+    from covana.montecarlo.ekf import check_rows, measurement_rows
 
     out = []
     for m in ac.aiding.measurements:
         measurement_rows(m)
         t = m.schedule.times(path.duration_s, where=m.where)
         m.check_path(path, t)
+        if len(t):
+            check_rows(m, path.evaluate(t[np.unique(np.linspace(0, len(t) - 1, min(len(t), 8)).astype(int))]),
+                       9 if ac.campaign.baro_tau_s is None else 10, earth=_earth())
         k = np.rint(t * rate)
         if np.any(np.abs(k / rate - t) > 1e-9):
             bad = float(t[np.flatnonzero(np.abs(k / rate - t) > 1e-9)[0]])  # the first off the grid

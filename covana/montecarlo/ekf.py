@@ -211,7 +211,18 @@ def measurement_rows(m):
 
 def check_rows(m, ref, n: int, *, earth=WGS84) -> None:
     """Check that a measurement's H is the rows :func:`measurement_rows` says (so the
-    simulated residual and the filter's model agree)."""
+    simulated residual and the filter's model agree).
+
+    Called by the aided Monte Carlo's measurement plan
+    (:func:`covana.montecarlo.aided_campaign.aided_case`) on a few of each measurement's
+    times before any run: the residual is simulated from the navigation errors in those
+    output rows, while the filter (and the covariance analysis) use ``m.H``.
+
+    Raises
+    ------
+    RuntimeError
+        When they differ: a bug in covana (a measurement's H changed without this table).
+    """
     from covana.lincov.propagate import output_map
     from covana.units import ARCSEC
 
