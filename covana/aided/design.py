@@ -188,6 +188,24 @@ class FilterDesign:
         #: assumed non-white sources it neither estimates nor models
         self.unmodelled = tuple(s.source for s in assumed.noise if s.model != "white"
                                 and s.source not in estimated_noise)
+        estimated = {t.name for t in terms}
+        #: the truth's random constants (non-zero input parameters: scale factor, misalignment,
+        #: mass unbalance...) the filter does not estimate: its design leaves them out
+        self.unestimated = tuple(dict.fromkeys(p.source for p in truth.parameters if p.kind == "input"
+                                               and p.sigma > 0 and p.source not in estimated))
+
+    def unmodelled_note(self) -> str | None:
+        """One sentence naming what the filter's design leaves out and the truth counts: the
+        non-white noise terms it neither estimates nor models, and the random constants it
+        does not estimate; None when it leaves out nothing."""
+        noise = ", ".join(dict.fromkeys(self.unmodelled))
+        constants = ", ".join(self.unestimated)
+        if not (noise or constants):
+            return None
+        text = f"the filter does not model {noise} (neither estimated nor white)" if noise else "the filter"
+        if constants:
+            text += (" and" if noise else "") + f" does not estimate the random constants {constants}"
+        return text + ": the true covariance counts them, the design covariance does not"
 
     @property
     def process_noise(self) -> bool:

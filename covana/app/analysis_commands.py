@@ -157,9 +157,8 @@ def _run_analysis(args, path, sensor, baro, times):
 
         a = analyse_aided(path, sensor, aiding, times_s=times, dt_s=getattr(args, "dt_s", None), baro=baro,
                           progress=_progress_bar(path))
-        if a.info.get("unmodelled"):
-            note(f"the filter does not model {', '.join(dict.fromkeys(a.info['unmodelled']))} (neither estimated "
-                 f"nor white): the true covariance counts them, the design covariance does not")
+        if a.design.unmodelled_note():
+            note(a.design.unmodelled_note())
     else:
         from covana.lincov.propagate import analyse
 

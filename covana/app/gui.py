@@ -430,10 +430,9 @@ def _headline(st, a, last, sensor_name, scenario_name, path, tau, aided, aid):
         st.write(f"Aided by **{aid.name}**" + (f" ({aid.description})" if aid.description else "")
                  + ": every number is the Kalman filter's estimation error, the true 1-sigma of every source; "
                  "the filter estimates " + (", ".join(aid.filter.estimate) or "the navigation states only") + ".")
-        unmodelled = list(dict.fromkeys(a.info.get("unmodelled") or ()))
-        st.write(("The filter does not model " + ", ".join(unmodelled) + " (neither estimated nor white): "
-                  "the true covariance counts them, the design covariance does not.") if unmodelled
-                 else "The filter models every stochastic term of the sensor.")
+        unmodelled = a.design.unmodelled_note()
+        st.write((unmodelled[0].upper() + unmodelled[1:] + ".") if unmodelled
+                 else "The filter models every stochastic term and random constant of the sensor.")
     cols = st.columns(len(HEADLINE))
     for col, (q, label) in zip(cols, HEADLINE):
         col.metric(f"{label} at {last.time_s:g} s", format_value(last[q]))
