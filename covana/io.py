@@ -130,22 +130,28 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split())
 
 
-def format_table(df, fmt: str, *, float_format: str = "%.6g") -> str:
+def format_table(df, fmt: str, *, float_format: str | None = None) -> str:
     """A DataFrame as text: an aligned table, CSV, JSON records or Markdown.
+
+    CSV and JSON are exact: every float is written by ``repr``, the shortest text that
+    reads back as the same double (with Python's ``float``, ``json``, or
+    ``pandas.read_csv(..., float_precision="round_trip")``); NaN is an empty CSV field,
+    an infinity ``inf``; both are JSON ``null`` (as pandas writes them). Markdown and the
+    aligned table are for reading (4 and 6 significant figures).
 
     Parameters
     ----------
     df : pandas.DataFrame
     fmt : {"table", "csv", "json", "md"}
-    float_format : str
-        printf format of the floats in CSV.
+    float_format : str, optional
+        printf format of the floats in CSV; default None, exact (``repr``).
     """
     import pandas as pd
 
     if fmt == "csv":
         return df.to_csv(index=False, float_format=float_format)
     if fmt == "json":
-        return df.to_json(orient="records", double_precision=10) + "\n"
+        return json_records(df) + "\n"
     if fmt == "md":
         return df.to_markdown(index=False, floatfmt=".4g") + "\n"
     with pd.option_context("display.width", 250, "display.max_columns", 60, "display.max_colwidth", 80,
@@ -153,4 +159,23 @@ def format_table(df, fmt: str, *, float_format: str = "%.6g") -> str:
         return df.to_string(index=False) + "\n"
 
 
-__all__ = ["FORMATS", "current_umask", "format_table", "read_toml", "toml_text", "write_atomic", "write_text_atomic"]
+def json_records(df) -> str:
+    """A DataFrame as one JSON array of records, every float exact (``repr``, which
+    ``json.loads`` reads back as the same double; pandas' ``to_json`` keeps at most 15
+    digits), NaN and infinities as ``null``, numpy scalars as their Python values."""
+    import json
+    import math
+
+    def plain(v):
+        if hasattr(v, "item") and not isinstance(v, (str, bytes)):  # numpy scalar
+            v = v.item()
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        return v
+
+    records = [{str(k): plain(v) for k, v in rec.items()} for rec in df.to_dict(orient="records")]
+    return json.dumps(records, separators=(",", ":"), allow_nan=False, default=str)
+
+
+__all__ = ["FORMATS", "current_umask", "format_table", "json_records", "read_toml", "toml_text", "write_atomic",
+           "write_text_atomic"]

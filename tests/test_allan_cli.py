@@ -180,3 +180,69 @@ def test_fit_gauss_markov_term_to_a_sensor_file(tmp_path, capsys):
     noise = [s for s in SourceSet(load_sensor(out)).noise if s.model == "gauss-markov"]
     assert len(noise) == 1 and noise[0].tau_s == pytest.approx(gmr["tau_s"], rel=1e-5)
     np.testing.assert_allclose(noise[0].sigma, [0.0, gmr["value"] * DEG_PER_H, 0.0], rtol=1e-5)
+
+
+# -- issue 17: refusals before any work, the table's width, a log to try the fit on ------------------
+@pytest.mark.parametrize("argv, words", [
+    (["allan", "tactical-mems", "--rate-hz", "1e300", "--tau-max-s", "1e300"], "--rate-hz: expected a number within (0, 1e+06] Hz"),
+    (["allan", "tactical-mems", "--tau-max-s", "1e300"], "--tau-max-s: expected a number within (0, 1e+12] s"),
+    (["allan", "tactical-mems", "--simulate-log", "x.csv", "--duration-s", "1e300"], "--duration-s"),
+    (["allan", "tactical-mems", "--simulate-log", "x.csv", "--duration-s", "5"], "at least 1000"),
+    (["allan", "tactical-mems", "--seed", "3"], "--seed: only with --simulate-log"),
+    (["allan", "--fit", "log.csv", "--out", "f.toml", "--simulate-log", "x.csv"], "--fit: not with --simulate-log"),
+])
+def test_out_of_range_options_exit_2_before_any_work(tmp_path, monkeypatch, capsys, argv, words):
+    monkeypatch.chdir(tmp_path)
+    assert _run(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert words in err and "\n" not in err and "internal error" not in err
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_log_with_a_huge_time_step_exit_2_naming_file_column_and_range(tmp_path, capsys):
+    p = tmp_path / "huge.csv"
+    n = 200
+    pd.DataFrame({"time_s": np.arange(n) * 1e300, "wx_radps": np.random.default_rng(0).standard_normal(n)}).to_csv(p, index=False)
+    assert main(["allan", "--fit", str(p), "--out", str(tmp_path / "f.toml")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert str(p) in err and "time_s" in err and "1e+300 s" in err and "[1e-06, 10000] s" in err, err
+    assert "\n" not in err
+
+
+@pytest.mark.parametrize("columns", [80, 120])
+def test_fit_table_fits_the_terminal_and_shows_no_none(tmp_path, monkeypatch, capsys, columns):
+    monkeypatch.setenv("COLUMNS", str(columns))
+    assert main(["allan", "--fit", str(_log(tmp_path)), "--out", str(tmp_path / "f.toml")]) == 0
+    out = capsys.readouterr().out
+    assert max(len(line) for line in out.splitlines()) <= columns
+    assert "None" not in out and "nan" not in out
+    assert "up to" in out and "not resolved" in out  # the white-only log's rrw: its bound and why
+
+
+def test_simulated_log_fits_back_to_the_sensor(tmp_path, capsys):
+    """covana allan tactical-mems --simulate-log (10800 s; 10 Hz here to keep the test lean, the
+    README's command takes 100 Hz): fitting it gives back the sensor file's ARW, bias
+    instability and RRW within the fit's 95 % intervals (an unresolved RRW: its upper bound at
+    least the truth), per axis and sensor type."""
+    log, out = tmp_path / "log.csv", tmp_path / "fitted.toml"
+    assert main(["allan", "tactical-mems", "--simulate-log", str(log), "--duration-s", "10800",
+                 "--rate-hz", "10", "--seed", "1"]) == 0
+    assert f"wrote {log}" in capsys.readouterr().out
+    df = pd.read_csv(log)
+    assert len(df) == 108_000 and list(df.columns)[:2] == ["time_s", "dtheta_x_rad"]
+    assert main(["allan", "--fit", str(log), "--out", str(out), "--format", "json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    # the datasheet of covana/data/sensor-tactical-mems.toml, in the fit's units
+    truth = {("gyro", "arw"): 0.15, ("gyro", "bias_instability"): 1.0, ("gyro", "rrw"): 0.5,
+             ("accel", "vrw"): 60.0, ("accel", "bias_instability"): 20.0, ("accel", "acc_rw"): 10.0}
+    assert len(rows) == 18
+    for r in rows:
+        want = truth[(r["sensor"], r["term"])]
+        assert r["ci_low"] <= want <= r["ci_high"], r
+        if r["term"] in ("arw", "vrw"):
+            assert r["value"] == pytest.approx(want, rel=0.02)
+    # the same seed writes the same log
+    again = tmp_path / "again.csv"
+    assert main(["allan", "tactical-mems", "--simulate-log", str(again), "--duration-s", "10800",
+                 "--rate-hz", "10", "--seed", "1"]) == 0
+    assert again.read_bytes() == log.read_bytes()

@@ -155,7 +155,7 @@ def test_budget_json_records_add_up(capsys):
 
 def test_budget_markdown_and_table(capsys):
     code, out, _ = runi(capsys, "budget", "ballistic", "--imu", "dtg-t100", "--times", "63", "--format", "md")
-    assert code == 0 and out.startswith("| source")
+    assert code == 0 and out.startswith("## 1-sigma budget at t = 63 s") and "\n| source " in out
     code, out, _ = runi(capsys, "budget", "ballistic", "--imu", "dtg-t100", "--times", "63")
     assert code == 0 and "gyro.mass_unbalance" in out and "total" in out
 

@@ -104,8 +104,8 @@ def test_commands_fit_the_terminal(monkeypatch, capsys, tmp_path, columns):
     assert "ranked by horiz_m at 63 s" in out and max(len(s) for s in out.splitlines()) <= int(columns)
     assert main(["check", str(study)]) == 1
     out = capsys.readouterr().out
-    body, verdict = out.rstrip("\n").rsplit("\n", 1)
-    assert max(len(s) for s in body.splitlines()) <= int(columns)  # the verdict is one line, however long
+    assert max(len(s) for s in out.splitlines()) <= int(columns)  # the verdict wrapped too (hanging indent)
+    verdict = " ".join(out[out.index("0 of 2 pass"):].split())
     assert verdict.startswith("0 of 2 pass; FAIL: cep (cep95 horiz_m at 63 s on ballistic): fog-910 ")
 
 
@@ -145,8 +145,9 @@ def test_validate_verdicts():
         "300 s (the runs spread more than predicted (sample/predicted up to 2.100); vertical channel beyond the "
         "linear model: see `covana linearity`)")
     text = tm.validate_text(table, ne, width=80)
-    assert text.rstrip("\n").splitlines()[-1] == tm.validate_verdict(table, ne)
-    assert max(len(s) for s in text.rstrip("\n").splitlines()[:-1]) <= 80
+    verdict = tm.validate_verdict(table, ne)  # last, wrapped to the width with a hanging indent
+    assert text.rstrip("\n").rsplit("\n\n", 1)[-1] == tm.fill(verdict, 80, hanging=2)
+    assert max(len(s) for s in text.splitlines()) <= 80
     assert "68.0" in text and "99.7" in text  # the fractions inside 1 and 3 sigma, in percent
 
 
@@ -176,8 +177,8 @@ def test_linearity_verdicts():
 
 def test_linearity_command_ends_with_its_verdict(capsys):
     assert main(["linearity", "ballistic", "--imu", "dtg-t100", "--times", "63"]) == 0
-    last = capsys.readouterr().out.rstrip("\n").splitlines()[-1]
-    assert last.startswith("12 of 12 quantity-times below 0.3 sigma: linear model adequate")
+    last = capsys.readouterr().out.rstrip("\n").rsplit("\n\n", 1)[-1]  # the verdict, wrapped
+    assert " ".join(last.split()).startswith("12 of 12 quantity-times below 0.3 sigma: linear model adequate")
 
 
 def test_validate_json_has_the_fractions_and_nees(capsys):

@@ -56,7 +56,8 @@ def _scaled_analyse(monkeypatch, k):
 def test_a_consistent_covariance_exits_0(mc, capsys):
     assert main(ARGS) == 0
     out = capsys.readouterr().out
-    assert "NEES" in out and out.rstrip().endswith("the covariance matches the Monte Carlo")
+    verdict = " ".join(out.rstrip().rsplit("\n\n", 1)[-1].split())  # the last paragraph, wrapped to COLUMNS
+    assert "NEES" in out and verdict.endswith("the covariance matches the Monte Carlo")
     assert len(mc.memo) == 1
 
 
@@ -65,7 +66,7 @@ def test_a_wrong_covariance_exits_1(mc, monkeypatch, capsys, k):
     _scaled_analyse(monkeypatch, k)
     assert main(ARGS) == 1
     out = capsys.readouterr().out
-    assert " NO" in out and "inconsistent: " in out.rstrip().splitlines()[-1]
+    assert " NO" in out and "inconsistent: " in out.rstrip().rsplit("\n\n", 1)[-1]  # the verdict, wrapped
     assert len(mc.memo) == 1  # the same Monte Carlo as the consistent run
 
 

@@ -7,8 +7,16 @@ prints records ``{sensor, axis, term, tau_s, adev, unit}`` (gyro deg/h, accel ug
 
 ``covana allan --fit LOG.csv --out FITTED.toml`` fits the terms to a static log
 (:mod:`covana.sensors.allan_fit`), writes the sensor file and prints the fitted terms
-with their 95 % intervals; ``--format json`` prints records
+with their 95 % intervals (a table fitted to the terminal's width; a term the log does
+not resolve shows ``-`` and its upper bound, with the reason below the table);
+``--format json`` prints records
 ``{sensor, axis, term, value, unit, ci_low, ci_high, chi2_red, note}``.
+
+``covana allan SENSOR --simulate-log LOG.csv --duration-s T --rate-hz R --seed S`` writes
+a static log of the sensor's stochastic terms (the increments ``dtheta_*_rad``,
+``dv_*_mps`` of a resting IMU, the ideal signal left out: a constant does not change an
+Allan deviation), sampled exactly by :mod:`covana.montecarlo.noise` from a seeded
+``numpy.random.Generator``: a log to try ``--fit`` on, whose truth is the sensor file.
 """
 
 from __future__ import annotations
@@ -27,6 +35,17 @@ from covana.report.allan_figure import fig_allan_model as _plot_model, model_row
 
 _POINTS_PER_DECADE = 4
 
+#: Highest --rate-hz: the shortest sample interval a log may have (allan_fit.STEP_RANGE_S, 1 us).
+RATE_MAX_HZ = 1e6
+#: Longest --tau-max-s: the longest correlation time a sensor file takes (terms.TAU_RANGE_S).
+TAU_MAX_S = 1e12
+#: Longest --duration-s of a simulated log (30 days).
+DURATION_MAX_S = 30 * 86400.0
+#: Memory of a simulated log per sample: the six increments, the CSV frame and its text.
+_LOG_BYTES_PER_SAMPLE = 400.0
+#: Work per sample (s): the noise sampling and the CSV text (measured about 4 us on 2 cores).
+_LOG_SECONDS_PER_SAMPLE = 1e-5
+
 
 def register(sub) -> None:
     """Add ``allan`` to the sub-parsers ``sub``."""
@@ -37,10 +56,18 @@ def register(sub) -> None:
                                    "fit ARW/VRW, bias instability and RRW/acceleration random walk to the "
                                    "overlapping Allan deviation of a static log and write a sensor file.")
     p.add_argument("sensor", nargs="?", metavar="SENSOR", help="catalogue name or sensor TOML file (format: docs/sensor-format.md)")
-    p.add_argument("--rate-hz", type=opt.positive("--rate-hz"), default=100.0,
-                   help="IMU rate: the shortest tau is its sample time (default 100 Hz)")
-    p.add_argument("--tau-max-s", type=opt.positive("--tau-max-s"), default=1e5,
-                   help="longest tau (default 1e5 s)")
+    p.add_argument("--rate-hz", type=opt.positive("--rate-hz", upper=RATE_MAX_HZ, unit="Hz"), default=100.0,
+                   help=f"IMU rate, within (0, {RATE_MAX_HZ:g}] Hz: the shortest tau is its sample time, "
+                        "and the rate of --simulate-log (default 100 Hz)")
+    p.add_argument("--tau-max-s", type=opt.positive("--tau-max-s", upper=TAU_MAX_S, unit="s"), default=1e5,
+                   help=f"longest tau, within (1/--rate-hz, {TAU_MAX_S:g}] s (default 1e5 s)")
+    p.add_argument("--simulate-log", metavar="LOG.csv", default=None,
+                   help="write a static log of SENSOR's stochastic terms (increments, --rate-hz, "
+                        "--duration-s, --seed) to try --fit on")
+    p.add_argument("--duration-s", type=opt.positive("--duration-s", upper=DURATION_MAX_S, unit="s"),
+                   default=None, help="length of the --simulate-log log in s (default 10800 s)")
+    p.add_argument("--seed", type=opt.integer("--seed", 0), default=None,
+                   help="seed of the --simulate-log noise (numpy Generator; default 1)")
     p.add_argument("--fit", metavar="LOG.csv", default=None, help="fit a sensor file to this static log")
     p.add_argument("--out", metavar="FITTED.toml", default=None, help="the fitted sensor file (with --fit; format: docs/sensor-format.md)")
     p.add_argument("--terms", default=None, metavar="LIST",
@@ -53,6 +80,17 @@ def register(sub) -> None:
 
 
 def cmd_allan(args) -> int:
+    if args.simulate_log is not None:
+        for flag, value in (("--fit", args.fit), ("--out", args.out), ("--terms", args.terms),
+                            ("--plot", args.plot)):
+            if value is not None:
+                raise CovanaValueError(f"{flag}: not with --simulate-log (write the log, then --fit it)")
+        if args.sensor is None:
+            raise CovanaValueError("--simulate-log: expected SENSOR (catalogue name or file) to simulate")
+        return _cmd_simulate(args)
+    for flag, value in (("--duration-s", args.duration_s), ("--seed", args.seed)):
+        if value is not None:
+            raise CovanaValueError(f"{flag}: only with --simulate-log LOG.csv")
     if args.fit is None:
         for flag, value in (("--out", args.out), ("--terms", args.terms)):
             if value is not None:
@@ -83,8 +121,8 @@ def _cmd_model(args) -> int:
 
     from covana.sensors import load_sensor
 
-    sensor = load_sensor(args.sensor)
     tau = _tau_grid(args.rate_hz, args.tau_max_s)
+    sensor = load_sensor(args.sensor)
     rows = _model_rows(sensor, tau)
     if args.plot:
         path = _save(_plot_model(rows, getattr(sensor, "name", args.sensor)), args.plot)
@@ -126,6 +164,67 @@ def _save(fig, path):
     return save_figure(fig, path, flag="--plot")
 
 
+# --------------------------------------------------------------------------- a simulated log
+
+LOG_COLUMNS = ("dtheta_x_rad", "dtheta_y_rad", "dtheta_z_rad", "dv_x_mps", "dv_y_mps", "dv_z_mps")
+"""The columns of a simulated log after ``time_s``: the IMU channels 0-5 as increments."""
+
+
+def simulate_log(sensor, duration_s: float, rate_hz: float, rng) -> "pd.DataFrame":
+    """A static log of ``sensor``'s stochastic terms: ``time_s`` and the increments of IMU
+    channels 0-5 (:data:`LOG_COLUMNS`) over each sample interval.
+
+    Every noise source of the sensor (white, random walk, Gauss-Markov, the flicker
+    terms' Gauss-Markov processes) is sampled exactly over the interval by
+    :func:`covana.montecarlo.noise.noise_blocks` (its integral over the step is the
+    increment), in the order of the sources, from ``rng`` (a ``numpy.random.Generator``);
+    Gauss-Markov processes start in their stationary distribution, random walks at zero.
+    The random constants (bias, scale factor...) and the ideal signal are left out.
+    """
+    import pandas as pd
+
+    from covana.montecarlo.noise import noise_blocks
+    from covana.sensors.sources import SourceSet
+
+    dt = 1.0 / rate_hz
+    K = int(round(duration_s * rate_hz))
+    inc = np.zeros((K, 6))
+    for src in SourceSet(sensor).noise:
+        for kind, k0, x in noise_blocks(rng, src, K, 1, dt, initial=True):
+            if kind != "I":
+                continue
+            for c_i, ch in enumerate(src.channels):
+                if ch < 6:
+                    inc[k0:k0 + len(x), ch] += x[:, 0, c_i]
+    df = pd.DataFrame(inc, columns=list(LOG_COLUMNS))
+    df.insert(0, "time_s", np.arange(K) * dt)
+    return df
+
+
+def _cmd_simulate(args) -> int:
+    from covana import workload as wl
+    from covana.io import write_atomic
+    from covana.sensors import load_sensor
+
+    duration = 10800.0 if args.duration_s is None else args.duration_s
+    seed = 1 if args.seed is None else args.seed
+    n = math.floor(duration * args.rate_hz)
+    if n < 1000:
+        raise CovanaValueError(f"--duration-s: {duration:g} s at {args.rate_hz:g} Hz gives {n} samples; expected "
+                               f"at least 1000 (a fit needs several octaves of tau)")
+    wl.check(wl.Workload(f"a {duration:g} s log at {args.rate_hz:g} Hz", "samples", float(n), _LOG_BYTES_PER_SAMPLE,
+                         0.0, n * _LOG_SECONDS_PER_SAMPLE),
+             option="--rate-hz", advice="lower --rate-hz or --duration-s", force_note=None, memory_note=None)
+    sensor = load_sensor(args.sensor)
+    df = simulate_log(sensor, duration, args.rate_hz, np.random.default_rng(seed))
+    # 10 significant digits: the time stamps stay uniform well within allan_fit.UNIFORM_TOLERANCE
+    out = write_atomic(args.simulate_log, lambda tmp: df.to_csv(tmp, index=False, float_format="%.10g"),
+                       flag="--simulate-log")
+    print(f"wrote {out}: {len(df)} samples at {args.rate_hz:g} Hz ({duration:g} s) of the stochastic terms of "
+          f"{getattr(sensor, 'name', args.sensor)} (seed {seed}); fit it with covana allan --fit {out} --out FITTED.toml")
+    return 0
+
+
 # --------------------------------------------------------------------------- the fit
 
 
@@ -146,12 +245,8 @@ def _cmd_fit(args) -> int:
     if args.format == "json":
         print(json.dumps(records))
     else:
-        print(f"fit of {args.fit}: {log.n_samples} samples at {1.0 / log.dt_s:g} Hz "
-              f"({log.n_samples * log.dt_s:g} s); 95 % intervals")
-        df = pd.DataFrame(records)
-        with pd.option_context("display.width", 250, "display.max_columns", 60, "display.max_colwidth", 120,
-                               "display.float_format", "{:.4g}".format):
-            print(df.to_string(index=False))
+        print(fit_table(records, f"fit of {args.fit}: {log.n_samples} samples at {1.0 / log.dt_s:g} Hz "
+                                 f"({log.n_samples * log.dt_s:g} s); 95 % intervals"), end="")
     for (sensor, axis), f in fits.items():
         if not f.ok:
             _note(f"warning: {sensor} {axis}: bad fit, reduced chi-square {f.chi2_red:.3g} over {f.dof} degrees of "
@@ -160,6 +255,43 @@ def _cmd_fit(args) -> int:
     if args.plot:
         _note(f"wrote {path}", args.format)
     return 0
+
+
+def fit_table(records, title: str, *, width: int | None = None) -> str:
+    """The fitted terms for a terminal: one row per sensor, axis and term, no wider than
+    ``width`` (default the terminal's), the notes of the terms the log does not resolve
+    below the table.
+
+    A resolved term shows its value and 95 % interval; one that is not shows ``-`` with
+    ``up to`` its 95 % upper bound, and the note saying why (``not resolved: ...``) once for
+    all the axes it applies to. ``chi2_red`` is the reduced chi-square of the axis' fit.
+    """
+    from covana.app.terminal import Column, fill, format_value, render, terminal_width
+
+    width = terminal_width() if width is None else width
+    where, term, value, interval, unit, chi2 = [], [], [], [], [], []
+    notes: dict = {}
+    for r in records:
+        where.append(f"{r['sensor']} {r['axis']}")
+        name = r["term"] if r.get("tau_s") is None else f"{r['term']} (tau {format_value(r['tau_s'])} s)"
+        term.append(name)
+        if r["value"] is None:
+            value.append("-")
+            interval.append(f"up to {format_value(r['ci_high'])}")
+        else:
+            value.append(format_value(r["value"]))
+            interval.append(f"{format_value(r['ci_low'])} to {format_value(r['ci_high'])}")
+        unit.append(r["unit"])
+        chi2.append(format_value(r["chi2_red"]))
+        if r.get("note"):
+            notes.setdefault((r["sensor"], r["term"], r["note"]), []).append(r["axis"])
+    keys = [Column("sensor\naxis", where, align="left"), Column("term", term, align="left")]
+    cols = [Column("value", value, group="v"), Column("95 % interval", interval, group="v"),
+            Column("unit", unit, group="v", align="left"), Column("chi2_red", chi2, group="c")]
+    out = [fill(title, width), render(keys, cols, width=width).rstrip("\n")]
+    for (sensor, name, note), axes in notes.items():
+        out.append(fill(f"- {sensor} {name} ({', '.join(axes)}): {note}", width))
+    return "\n".join(out) + "\n"
 
 
 def _plot_fit(fits, source: str):

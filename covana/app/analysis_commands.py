@@ -16,7 +16,7 @@ import sys
 import numpy as np
 
 from covana.app.options import default_times
-from covana.app.terminal import budget_text, check_rank_by, fill, validate_text, validate_verdict
+from covana.app.terminal import budget_markdown, budget_text, check_rank_by, fill, validate_text, validate_verdict
 from covana.errors import CovanaValueError
 from covana.io import format_table, write_atomic
 from covana.workload import check, trajectory_work
@@ -188,8 +188,9 @@ def _euler_note(a) -> None:
              f"+-90 deg there, where Euler angles are singular; phi_n/e/d_arcsec stay defined")
 
 
-def _emit(df, fmt: str, *, float_format="%.6g"):
-    sys.stdout.write(format_table(df, fmt, float_format=float_format))
+def _emit(df, fmt: str):
+    """``df`` on stdout in ``fmt`` (:func:`covana.io.format_table`: csv and json exact)."""
+    sys.stdout.write(format_table(df, fmt))
 
 
 #: Below this |latitude| the Schuler pair's split is set by R_N != R_E rather than by the
@@ -250,15 +251,18 @@ def cmd_budget(args) -> int:
     aided = hasattr(a, "design_sigma")
     if aided:
         df = with_design_rows(a, df)
-    if args.format == "table":
+    if args.format in ("table", "md"):  # md: the terminal's layout, one table per time and quantity group
+        md = args.format == "md"
         what = f"estimation error with {a.aiding.name}, " if aided else ""
-        for t in a.time_s:
-            print("\n" + fill(f"1-sigma budget at t = {t:g} s ({what}{args.imu} on {args.scenario}), sources "
-                              f"by their share of the variance of {rank_by}"))
-            sys.stdout.write(budget_text(df, t, rank_by=rank_by))
+        for k, t in enumerate(a.time_s):
+            head = (f"1-sigma budget at t = {t:g} s ({what}{args.imu} on {args.scenario}), sources "
+                    f"by their share of the variance of {rank_by}")
+            print(("\n" if k else "") + f"## {head}\n" if md else "\n" + fill(head))
+            sys.stdout.write(budget_markdown(df, t, rank_by=rank_by) if md else budget_text(df, t, rank_by=rank_by))
         if aided:
-            print("\n" + fill("total: the true 1-sigma (every source); design: what the filter believes; "
-                              "ratio: total / design (> 1: the filter is optimistic)"))
+            key = ("total: the true 1-sigma (every source); design: what the filter believes; "
+                   "ratio: total / design (> 1: the filter is optimistic)")
+            print("\n" + (key if md else fill(key)))
     else:
         _emit(df, args.format)
     return 0
@@ -315,7 +319,7 @@ def cmd_linearity(args) -> int:
     if args.format == "table":
         from covana.app.terminal import linearity_text
 
-        print(c.summary())  # the library's line first (as before), the verdict in words last
+        print(fill(c.summary()))  # the library's line first (as before), the verdict in words last
         sys.stdout.write(linearity_text(c))
     else:
         _emit(long, args.format)
@@ -402,8 +406,8 @@ def cmd_validate(args) -> int:
         print(json.dumps(_validate_records(table, ne, cols), indent=1))
         note(validate_verdict(table, ne))
     else:
-        print(f"Monte Carlo {args.runs} runs (seed {args.seed}) of {args.scenario} with {args.imu} "
-              f"against the covariance, {100 * args.confidence:g} % intervals")
+        print(fill(f"Monte Carlo {args.runs} runs (seed {args.seed}) of {args.scenario} with {args.imu} "
+                   f"against the covariance, {100 * args.confidence:g} % intervals"))
         sys.stdout.write(validate_text(table, ne))
     return 0 if bool(table.consistent.all()) and bool(ne.consistent.all()) else 1
 
@@ -470,9 +474,9 @@ def _validate_aided(args, path, sensor, times) -> int:
         print(json.dumps(out, indent=1))
         note(validate_verdict(table, ne, design=design))
     else:
-        print(f"Monte Carlo {args.runs} runs (seed {args.seed}) of {args.scenario} with {args.imu} and "
-              f"{aiding.name} (EKF in the loop) against the filter's true covariance, "
-              f"{100 * args.confidence:g} % intervals; design sigma: what the filter believes")
+        print(fill(f"Monte Carlo {args.runs} runs (seed {args.seed}) of {args.scenario} with {args.imu} and "
+                   f"{aiding.name} (EKF in the loop) against the filter's true covariance, "
+                   f"{100 * args.confidence:g} % intervals; design sigma: what the filter believes"))
         sys.stdout.write(validate_text(table, ne, design=design))
     return 0 if bool(table.consistent.all()) and bool(ne.consistent.all()) else 1
 

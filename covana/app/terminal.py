@@ -12,8 +12,14 @@ and the domain modules; this module only renders what a person reads:
   magnitude) -- round-off of a structurally zero term (1e-18 of a total of 1) is not
   shown as a number;
 * tables no wider than the terminal (:func:`terminal_width`): the columns are packed in
-  groups (position, velocity, attitude...) into blocks that each fit, the key columns
-  repeated in every block, and long text wrapped;
+  groups (position, velocity, attitude...) into blocks that each fit, by the width each
+  column really prints (its widest cell, or its header's widest line padded by
+  :data:`HEADER_PAD`, and the :data:`_SEP` blank columns between columns), the key columns
+  repeated in every block, and long text wrapped; headings and verdict lines wrapped too
+  (:func:`fill`, a hanging indent for verdicts). A block always holds at least one column:
+  where the key columns and one column alone are wider than the terminal (a name longer
+  than the width: never at 80 columns for covana's own sensors and aidings), that block
+  prints wider rather than cut a number;
 * a rule line before the ``total`` row of a budget.
 
 Rendering uses :mod:`tabulate` (a dependency of pandas' Markdown output already).
@@ -48,6 +54,9 @@ UNIT_SUFFIXES = (
 )
 
 _SEP = 2  # the blank columns between two columns of tabulate's "simple" format
+#: tabulate pads every header by this many columns (its MIN_PADDING): a column is at least
+#: its header's widest line plus HEADER_PAD wide, however narrow its cells.
+HEADER_PAD = 2
 
 
 def terminal_width() -> int:
@@ -55,11 +64,18 @@ def terminal_width() -> int:
     return max(MIN_WIDTH, shutil.get_terminal_size((DEFAULT_WIDTH, 24)).columns)
 
 
-def fill(text: str, width: int | None = None) -> str:
-    """A heading or note wrapped to the terminal (:func:`terminal_width`)."""
+def fill(text: str, width: int | None = None, *, hanging: int = 0) -> str:
+    """A heading, note or verdict wrapped to the terminal (:func:`terminal_width`), every
+    word kept; ``hanging`` indents the lines after the first (a verdict's continuation)."""
     import textwrap
 
-    return textwrap.fill(text, terminal_width() if width is None else width, break_on_hyphens=False)
+    return textwrap.fill(text, terminal_width() if width is None else width, break_on_hyphens=False,
+                         subsequent_indent=" " * hanging)
+
+
+def verdict(text: str, width: int | None = None) -> str:
+    """A verdict line wrapped to the terminal with a hanging indent of 2 (:func:`fill`)."""
+    return fill(text, width, hanging=2)
 
 
 def split_unit(name: str):
@@ -148,13 +164,19 @@ class Column:
         self.align, self.wrap = align, wrap
 
     @property
+    def header_width(self) -> int:
+        """The header's printed width: its widest line and tabulate's HEADER_PAD."""
+        return max(len(s) for s in self.header.split("\n")) + HEADER_PAD
+
+    @property
     def width(self) -> int:
-        return max([len(s) for s in self.header.split("\n")] + [len(c) for c in self.cells] + [1])
+        """The printed width: the widest cell, or the padded header when wider."""
+        return max([self.header_width] + [len(c) for c in self.cells])
 
     @property
     def min_width(self) -> int:
-        return min(self.width, max(12, max([len(s) for s in self.header.split("\n")] + [1]))) if self.wrap \
-            else self.width
+        """The narrowest it prints: a wrapped text column down to 12 or its header, else its width."""
+        return min(self.width, max(12, self.header_width)) if self.wrap else self.width
 
 
 def quantity_header(name: str) -> str:
@@ -298,9 +320,10 @@ def ranked_budget(df, time_s: float, rank_by: str = "horiz_m"):
     return wide, pct
 
 
-def budget_text(df, time_s: float, *, rank_by: str = "horiz_m", width: int | None = None) -> str:
-    """The budget at one time for a terminal: ranked sources, percent of ``rank_by``'s
-    variance, a rule before total, quantities in position/velocity/attitude blocks."""
+def _budget_columns(df, time_s: float, rank_by: str):
+    """The key columns (source, % of ``rank_by``'s variance), the quantity columns (in
+    ``rank_by``'s group first, then position/velocity/attitude... groups) and the rows of
+    the budget at one time, the numbers formatted as a terminal shows them."""
     wide, pct = ranked_budget(df, time_s, rank_by)
     rows = list(wide.index)
     total = wide.loc["total"] if "total" in wide.index else None
@@ -318,7 +341,45 @@ def budget_text(df, time_s: float, *, rank_by: str = "horiz_m", width: int | Non
         cells = [format_value(v, None if s == "ratio" else unit, zero=0.0 if s == "ratio" else zero)
                  for s, v in wide[q].items()]
         columns.append(Column(quantity_header(q), cells, group=quantity_group(q)))
+    return keys, columns, rows
+
+
+def budget_text(df, time_s: float, *, rank_by: str = "horiz_m", width: int | None = None) -> str:
+    """The budget at one time for a terminal: ranked sources, percent of ``rank_by``'s
+    variance, a rule before total, quantities in position/velocity/attitude blocks."""
+    keys, columns, rows = _budget_columns(df, time_s, rank_by)
     return render(keys, columns, width=width, rule_before=[rows.index("total")] if "total" in rows else ())
+
+
+#: The heading of a quantity group's table in ``budget --format md``.
+GROUP_TITLES = {"position": "position", "velocity": "velocity", "attitude": "attitude (phi, navigation frame)",
+                "euler": "Euler angles"}
+
+
+def budget_markdown(df, time_s: float, *, rank_by: str = "horiz_m", level: int = 3) -> str:
+    """The budget at one time as Markdown, laid out as the terminal table
+    (:func:`budget_text`): one table per quantity group (position, velocity, attitude,
+    Euler angles, an aided filter's estimated terms), under a heading of ``level``; the
+    sources as rows, ranked, with the percent of ``rank_by``'s variance; the quantities
+    as columns, ``name (unit)``; the numbers as the terminal shows them
+    (:data:`SIGNIFICANT` figures, :data:`PERCENT_SIGNIFICANT` for percentages; csv and
+    json carry the exact values)."""
+    from tabulate import tabulate
+
+    keys, columns, _ = _budget_columns(df, time_s, rank_by)
+    blocks: dict = {}
+    for c in columns:
+        blocks.setdefault(c.group, []).append(c)
+    out = []
+    for group, cols in blocks.items():
+        cols = keys + cols
+        headers = [" ".join(f"({s})" if k else s for k, s in enumerate(c.header.split("\n"))) for c in cols]
+        headers[1] = f"% var {rank_by}"
+        rows = [[c.cells[i] for c in cols] for i in range(len(keys[0].cells))]
+        table = tabulate(rows, headers=headers, tablefmt="pipe", disable_numparse=True,
+                         colalign=[c.align for c in cols])
+        out.append(f"{'#' * level} {GROUP_TITLES.get(group, group)}\n\n{table}\n")
+    return "\n".join(out)
 
 
 # -- study tables ----------------------------------------------------------------------
@@ -328,21 +389,23 @@ def trade_text(result, *, width: int | None = None) -> str:
     from covana.studies.study import label
 
     study = result.study
-    out = [f"trade study {study.name}: errors (1-sigma; statistics for cep50_m, cep95_m, 2drms_m)\n"]
+    out = [fill(f"trade study {study.name}: errors (1-sigma; statistics for cep50_m, cep95_m, 2drms_m)", width)
+           + "\n"]
     for scen in study.scenarios:
         t = max(study.times[scen])
         wide = result.table(scen)
-        out.append(f"\n{scen}: ranked by {study.rank_by} at {t:g} s\n")
+        out.append("\n" + fill(f"{scen}: ranked by {study.rank_by} at {t:g} s", width) + "\n")
         keys = [Column("sensor", wide.sensor, align="left"), Column("rank", wide["rank"].astype(int))]
         names = [c for c in wide.columns if c not in ("sensor", "rank")]
         cols = frame_columns(wide, names, group=lambda n: n.partition("@")[0])
         out.append(render(keys, cols, width=width))
-        out.append(f"\n{scen}: dominant sources at {t:g} s (share of variance)\n")
+        out.append("\n" + fill(f"{scen}: dominant sources at {t:g} s (share of variance)", width) + "\n")
         out.append(_dominant_text(result, scen, t, width))
     for sw in result.sweeps:
         r = sw.iloc[0]
         what = f"{label(r.quantity, r.statistic)} ({r.error_unit})"
-        out.append(f"\nsweep of {r.parameter} ({r.unit}): {what} of {r.sensor} on {r.scenario} at {r.time_s:g} s\n")
+        out.append("\n" + fill(f"sweep of {r.parameter} ({r.unit}): {what} of {r.sensor} on {r.scenario} at "
+                                f"{r.time_s:g} s", width) + "\n")
         cols = [Column(f"{r.parameter}\n{r.unit}", format_column(sw.value.tolist())),
                 Column(f"{label(r.quantity, r.statistic)}\n{r.error_unit}", format_column(sw.error.tolist()))]
         out.append(render(cols, [], width=width))
@@ -380,8 +443,8 @@ def check_text(study, df, *, width: int | None = None) -> str:
              Column("result", np.where(df.passed, "pass", "FAIL"), align="left", group="value"),
              Column("worst\ns", [format_exact(t) for t in df.worst_s], group="value"),
              Column("sources (% of variance)", df.sources, align="left", wrap=True, group="sources")]
-    head = f"spec check of {study.name}: statistic <= limit (value at worst_s; margin = limit - value)\n"
-    return head + render(keys, cols, width=width) + "\n" + check_verdict(df) + "\n"
+    head = fill(f"spec check of {study.name}: statistic <= limit (value at worst_s; margin = limit - value)", width)
+    return head + "\n" + render(keys, cols, width=width) + "\n" + verdict(check_verdict(df), width) + "\n"
 
 
 def check_verdict(df) -> str:
@@ -410,8 +473,8 @@ def allocate_text(result, *, width: int | None = None) -> str:
     and the verdict line."""
     from covana.studies.allocate import ACTIVE_RTOL
 
-    out = [f"allocation for {result.label} ({result.method}, {result.status}): cost {format_value(result.cost)} "
-           f"(the sensor's own values: {format_value(result.base_cost)})\n"]
+    out = [fill(f"allocation for {result.label} ({result.method}, {result.status}): cost {format_value(result.cost)} "
+                f"(the sensor's own values: {format_value(result.base_cost)})", width) + "\n"]
     t = result.table
     units = t.unit.tolist() if "unit" in t.columns else [None] * len(t)
     keys = [Column(c, t[c], align="left") for c in ("source", "unit") if c in t.columns]
@@ -448,8 +511,9 @@ def allocate_text(result, *, width: int | None = None) -> str:
                Column("sources (% of variance)", v.sources, align="left", wrap=True, group="sources")]
         out.append(render(vk, vc, width=width))
         note = " (grades are discrete: no set need be tight)" if result.method == "grades" and not result.tight else ""
-        out.append(f"\nevery requirement met: {'yes' if result.met else 'NO'}; tight (a bound within "
-                   f"{ACTIVE_RTOL:g} of its limit): {'yes' if result.tight else 'no'}{note}\n")
+        out.append("\n" + verdict(f"every requirement met: {'yes' if result.met else 'NO'}; tight (a bound within "
+                                   f"{ACTIVE_RTOL:g} of its limit): {'yes' if result.tight else 'no'}{note}", width)
+                   + "\n")
     return "".join(out)
 
 
@@ -496,7 +560,7 @@ def validate_text(table, ne, *, design=None, width: int | None = None) -> str:
         nc = [Column(n, [format_value(x) for x in ne[n]]) for n in ("nees", "low", "high")]
         nc.append(Column("consistent", [format_value(bool(x)) for x in ne.consistent], align="left"))
         out.append(render(nk, nc, width=width))
-    out.append("\n" + validate_verdict(table, ne, design=design) + "\n")
+    out.append("\n" + verdict(validate_verdict(table, ne, design=design), width) + "\n")
     return "".join(out)
 
 
@@ -544,7 +608,7 @@ def linearity_text(check, *, width: int | None = None) -> str:
         cells = [format_value(float(r[q].iloc[i])) + (" *" if r[q].iloc[i] > check.threshold else "  ")
                  for q in qs]
         cols.append(Column(f"{float(t):g} s", cells))
-    return render(keys, cols, width=width) + "\n" + linearity_verdict(check) + "\n"
+    return render(keys, cols, width=width) + "\n" + verdict(linearity_verdict(check), width) + "\n"
 
 
 def linearity_verdict(check) -> str:
@@ -565,5 +629,6 @@ def linearity_verdict(check) -> str:
 
 
 __all__ = ["Column", "DEFAULT_WIDTH", "fill", "format_exact", "VERTICAL", "linearity_text", "linearity_verdict", "validate_text", "validate_verdict", "allocate_text", "check_text", "check_verdict", "trade_text", "PERCENT_SIGNIFICANT", "SIGNIFICANT", "ZERO_RTOL", "budget_text",
+           "budget_markdown", "GROUP_TITLES", "HEADER_PAD", "verdict",
            "check_rank_by", "format_column", "format_value", "frame_columns", "quantity_group",
            "quantity_header", "ranked_budget", "render", "split_unit", "terminal_width", "zero_threshold"]

@@ -11,13 +11,16 @@ RRW / acceleration random walk). The model is linear in the coefficients
 ``c = (N^2, (0.664 B)^2, K^2 / 3)``, so the fit is a non-negative weighted least squares
 of the estimated AVAR, iterated so that the weights come from the model (not from the
 noisy data, which would bias the fit low): the variance of the AVAR at a cluster time
-``tau = m dt`` is taken as ``2 AVAR^2 / nu`` with ``nu = N_samples / m - 1`` degrees of
-freedom (the number of non-overlapping clusters less one: conservative for the
-overlapping estimator, whose neighbouring octave points are also correlated), and only
-taus with at least :data:`MIN_NU` degrees of freedom are fitted. The 95 %
-interval of each coefficient is ``c +- 1.96 sqrt(cov)`` from the weighted normal
-equations, clipped at zero and mapped to the parameter (square roots). A term whose
-coefficient is below twice its standard error is *not resolved* by the log (typically
+``tau = m dt`` is taken as ``2 AVAR^2 / nu`` with ``nu`` its equivalent degrees of
+freedom (Greenhall's, for the overlapping estimator and the noise type the log shows
+there). At that fixed point the fit is the maximum-likelihood one for chi-square
+distributed AVARs, so the long taus with few degrees of freedom count for little but
+are not dropped: every octave tau up to a third of the log with at least
+:data:`MIN_EDF` degrees of freedom is fitted (:data:`CLUSTERS_MIN`). The 95 % interval of each coefficient is
+``c +- 1.96 f sqrt(cov)`` from the weighted normal equations, with ``f`` =
+:data:`INTERVAL_INFLATION` for the correlation of neighbouring octave points, clipped at
+zero and mapped to the parameter (square roots). A term whose
+coefficient's 95 % interval reaches zero is *not resolved* by the log (typically
 the random walk of a log too short to reach past the flicker floor): it gets no value,
 only an upper bound, and is not written to the sensor file. The reduced chi-square of
 the fit is reported; above :data:`CHI2_RED_LIMIT` the model does not describe the data
@@ -81,17 +84,56 @@ GM_GRID_PER_DECADE = 10
 MIN_SAMPLES = 100
 """Fewest samples of a log: below this the Allan deviation spans under two octaves of tau."""
 
+STEP_RANGE_S = (1e-6, 1e4)
+"""Valid sample interval of a log (s): an IMU at up to 1 MHz, down to one sample per 1e4 s
+(the top of the default flicker band: a coarser log cannot show a bias instability there)."""
+
 UNIFORM_TOLERANCE = 1e-3
 """Largest relative deviation of a time step from the median step (CSV rounding of time_s)."""
 
-MIN_NU = 8
-"""Fewest degrees of freedom (non-overlapping clusters less one) of an AVAR point the fit uses.
+CLUSTERS_MIN = 3
+"""Fewest non-overlapping clusters in the longest tau fitted: tau up to T / 3 of a log of length T.
 
-With fewer, the AVAR's chi-square distribution is too skewed for the Gaussian interval of a
-least-squares fit: on 40 seeded logs of white noise plus random walk (1e6 samples) the 95 %
-interval of the random walk held the truth in 22 of 40 with every point (nu >= 1), 30 with
-nu >= 3 and 38 with nu >= 8 (z-scores: mean -0.26, standard deviation 0.98). So the longest
-tau fitted is about a ninth of the log's length."""
+The overlapping estimator is defined up to T / 2, but there a single difference of two
+half-log means remains (N - 2 m + 1 = 1), its equivalent degrees of freedom are below one
+and Greenhall's formula is undefined. At T / 3 the estimator averages N / 3 overlapping
+differences, with 1.4 (random walk) to 2.7 (white noise) equivalent degrees of freedom
+(Greenhall & Riley 1997): its interval is wide (a chi-square of 2 degrees of freedom
+spans a factor of 12 in ADEV at 95 %) and the fit weights it accordingly."""
+
+MIN_EDF = 4.0
+"""Fewest equivalent degrees of freedom of an AVAR point the fit uses.
+
+The overlapping estimates are computed up to T / 3 (:data:`CLUSTERS_MIN`), but below 4
+degrees of freedom a chi-square is so skewed (its median 0.84 of its mean at 4, 0.69 at
+2) that the fit of those points pulls a random walk low: on 20 seeded logs of white
+noise plus a random walk (1e6 samples, the walk dominant past 350 s) its estimates
+averaged 0.56 of the truth with every point up to T / 3, 0.75 with 4 degrees of freedom
+or more (0.83 with the earlier rule, 8 non-overlapping clusters), and the intervals
+(:data:`INTERVAL_INFLATION`) held the truth in 18 and 20 of 20. In practice the longest
+tau fitted is T / 8 to T / 4 (the last octave with 4 degrees of freedom: 1311 s or 2621 s
+of a 10 800 s log at 100 Hz, by the noise the log shows there), where the earlier rule
+stopped at 655 s."""
+
+INTERVAL_INFLATION = 1.8
+"""Factor on the least-squares standard errors of the coefficients, for the correlation of the points.
+
+The weighted least squares treats the octave points as independent; the overlapping
+estimates at tau and 2 tau share their data, and a random walk's long-tau points are all
+driven by the same slow wander. Measured on seeded logs of white noise plus a random
+walk, taus up to T / 3 with 4 or more degrees of freedom (:data:`MIN_EDF`), the bounds of
+:func:`_bound` (standard error taken at the bound):
+
+* without the factor, the intervals held a dominant random walk in 27 of 40 logs (2e5
+  samples; the white noise in 34), and 16 of 20 for a walk crossing the white noise at
+  350 s (1e6 samples);
+* with 1.4: 34 of 40 (random walk) and 37 of 40 (white noise); 19 of 20 for a walk
+  crossing the white noise at 350 s (1e6 samples);
+* with 1.8: 37 and 39 of 40; 20 of 20; and 40 of 40 for a weak walk (crossing at 870 s,
+  40 logs of 1e6 samples, ``tests/test_allan_fit.py::test_interval_calibration_40_seeds``).
+
+The price is resolution: the walk crossing at 350 s is resolved (its interval clear of
+zero) in 6 of 20 logs of 1e4 s with 1.8, 16 of 20 with 1.4; the others get an upper bound."""
 
 CHI2_RED_LIMIT = 3.0
 """Reduced chi-square above which a fit is flagged as not describing the data."""
@@ -147,6 +189,10 @@ def read_log(path: str | os.PathLike) -> StaticLog:
         raise CovanaValueError(f"{name}: time_s: not increasing at row {bad[0] + 2} ({t[bad[0]]:g} s then "
                                f"{t[bad[0] + 1]:g} s)")
     step = float(np.median(dt))
+    lo, hi = STEP_RANGE_S
+    if not lo <= step <= hi:
+        raise CovanaValueError(f"{name}: time_s: median time step {step:g} s; expected a step within "
+                               f"[{lo:g}, {hi:g}] s (an IMU log at 1 MHz down to one sample per {hi:g} s)")
     dev = np.abs(dt - step) / step
     bad = np.flatnonzero(dev > UNIFORM_TOLERANCE)
     if bad.size:
@@ -179,17 +225,51 @@ def log_adev(y, dt_s: float):
     Returns
     -------
     tau_s, adev, nu : ndarray
-        Cluster times (s), ADEV (unit of y) and the degrees of freedom of each AVAR
-        (non-overlapping clusters less one), for the taus with ``nu >= MIN_NU``.
+        Cluster times (s), ADEV (unit of y) and the equivalent degrees of freedom of each
+        AVAR, for the octave taus up to a third of the log (:data:`CLUSTERS_MIN`) with
+        at least :data:`MIN_EDF` degrees of freedom.
+
+    Notes
+    -----
+    ``nu`` is Greenhall's equivalent degrees of freedom of the overlapping AVAR
+    (``allantools.edf_greenhall``, Greenhall & Riley 1997) for the power-law noise the log
+    shows at that tau: white frequency noise where the measured AVAR falls as 1/tau,
+    flicker where it is flat, random walk where it rises as tau (the local log-log slope
+    of the AVAR over the neighbouring octaves, rounded to the nearest of the three).
     """
     import allantools
 
     y = np.asarray(y, dtype=float)
+    n = len(y)
     tau, adev, _err, _ns = allantools.oadev(y, rate=1.0 / dt_s, data_type="freq", taus="octave")
-    m = np.rint(np.asarray(tau) / dt_s)
-    nu = np.floor(len(y) / m) - 1.0
-    keep = (nu >= MIN_NU) & (np.asarray(adev) > 0)
-    return np.asarray(tau)[keep], np.asarray(adev)[keep], nu[keep]
+    tau, adev = np.asarray(tau, dtype=float), np.asarray(adev, dtype=float)
+    m = np.rint(tau / dt_s).astype(np.int64)
+    keep = (m * CLUSTERS_MIN <= n) & (adev > 0)
+    tau, adev, m = tau[keep], adev[keep], m[keep]
+    nu = _edf(np.log(tau), 2.0 * np.log(adev), m, n)
+    keep = nu >= MIN_EDF
+    return tau[keep], adev[keep], nu[keep]
+
+
+def _edf(log_tau, log_avar, m, n: int) -> np.ndarray:
+    """Greenhall's edf of each overlapping AVAR, the noise type from the local AVAR slope."""
+    import warnings
+
+    import allantools
+
+    k = len(log_tau)
+    out = np.empty(k)
+    for i in range(k):
+        lo, hi = max(0, i - 1), min(k, i + 2)
+        slope = np.polyfit(log_tau[lo:hi], log_avar[lo:hi], 1)[0] if hi - lo >= 2 else -1.0
+        alpha = int(np.clip(np.rint(-1.0 - slope), -2, 0))  # AVAR ~ tau^(-alpha - 1)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            try:
+                out[i] = float(allantools.edf_greenhall(alpha, 2, int(m[i]), n, overlapping=True))
+            except (ZeroDivisionError, ValueError, OverflowError):
+                out[i] = 0.0
+    return np.where(np.isfinite(out), out, 0.0)
 
 
 def _design(tau: np.ndarray, kinds, tau_c: float | None = None) -> np.ndarray:
@@ -296,18 +376,50 @@ def fit_adev(tau_s, adev, nu, kinds=KINDS, *, iterations: int = 20) -> AxisFit:
     terms = {}
     for i, k in enumerate(kinds):
         scale = FLICKER_FACTOR ** 2 if k == "flicker" else (1.0 / 3.0 if k == "random-walk" else 1.0)
-        hi = max(math.sqrt(max(c[i] + _Z95 * e[i], 0.0) / scale) for c, e, _x, _t in near)
+        hi = max(math.sqrt(_bound(tau, nu, kinds, t, c, i, +1.0) / scale) for c, _e, _x, t in near)
         tc = tau_c if k == "gauss-markov" else None
-        if coef[i] < 2.0 * se[i]:
+        lo = min(math.sqrt(_bound(tau, nu, kinds, t, c, i, -1.0) / scale) for c, _e, _x, t in near)
+        if lo <= 0.0:  # the 95 % interval reaches zero: the log does not resolve the term
             why = {"random-walk": f"the log (tau up to {tmax:.3g} s) is too short to reach past the flicker floor",
                    "flicker": f"the log (tau up to {tmax:.3g} s) does not reach the flicker floor",
                    "white": "the white noise is below the resolution of the log",
                    "gauss-markov": "no Gauss-Markov term stands out of the others in this log"}[k]
             terms[k] = TermFit(k, None, 0.0, hi, f"not resolved: {why}; 95 % upper bound given", tc)
         else:
-            lo = min(math.sqrt(max(c[i] - _Z95 * e[i], 0.0) / scale) for c, e, _x, _t in near)
             terms[k] = TermFit(k, math.sqrt(coef[i] / scale), lo, hi, "", tc)
     return AxisFit(terms, tau, np.asarray(adev, dtype=float), nu, chi2 / dof, dof, coef, kinds, tau_c)
+
+
+def _standard_errors(A, nu, coef) -> np.ndarray:
+    """Standard errors of the coefficients from the normal equations, the AVAR's variance
+    ``2 model^2 / nu`` taken at the model of ``coef``."""
+    sd = np.sqrt(2.0 / nu) * np.maximum(A @ coef, 1e-300)
+    Aw = A / sd[:, None]
+    return np.sqrt(np.maximum(np.diag(np.linalg.pinv(Aw.T @ Aw)), 0.0))
+
+
+def _bound(tau, nu, kinds, tau_c, coef, i: int, sign: float, iterations: int = 60) -> float:
+    """One end of coefficient ``i``'s 95 % interval, its standard error taken at the bound.
+
+    The AVAR's spread grows with its mean (``2 AVAR^2 / nu``), so a standard error taken
+    at the estimate is too small above a low estimate and too large below a high one; as
+    in Wilson's score interval, the bound ``x`` solves ``x = c + sign z f se(x)``, ``se(x)``
+    from the model with coefficient ``i`` at ``x`` (the others at their estimates), z =
+    1.96 and f = :data:`INTERVAL_INFLATION`. Clipped at zero.
+    """
+    A = _design(tau, kinds, tau_c)
+    c = np.array(coef, dtype=float)
+    x = float(c[i])
+    for _ in range(iterations):
+        trial = c.copy()
+        trial[i] = max(x, 0.0)
+        new = float(coef[i]) + sign * _Z95 * INTERVAL_INFLATION * float(_standard_errors(A, nu, trial)[i])
+        if new <= 0.0:
+            return 0.0
+        if abs(new - x) <= 1e-9 * abs(new):
+            return new
+        x = new
+    return max(x, 0.0)
 
 
 def _linear_fit(tau, avar, nu, kinds, tau_c, iterations):
