@@ -898,6 +898,12 @@ def _cases() -> list[Case]:
                              ("empty", "", "log.csv")):
         add(f"allan-fit-{label}", ["allan", "--fit", "log.csv", "--out", "out.toml"], files={"log.csv": text},
             out="out.toml", existing=True, mentions=key)
+    # issue 17: an OverflowError and a ValueError (exit 3) before; now exit 2 naming the option / column
+    add("allan-rate-tau-1e300", ["allan", "fog-910", "--rate-hz", "1e300", "--tau-max-s", "1e300"],
+        mentions="--rate-hz")
+    huge = "time_s,wx_radps\n" + "".join(f"{1e300 * k:g},{(-1) ** k * 1e-3:g}\n" for k in range(300))
+    add("allan-fit-step-1e300", ["allan", "--fit", "log.csv", "--out", "out.toml"], files={"log.csv": huge},
+        out="out.toml", existing=True, mentions="time_s")
     return cases
 
 
