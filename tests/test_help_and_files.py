@@ -1,9 +1,9 @@
 """Help texts, error lines, the file-format pages and the files covana writes (issue 12 items 4 and 6).
 
-The pages ``docs/study-format.md`` and ``docs/sensor-format.md`` are generated from the
-docstrings they document (:mod:`covana.studies.study`; :mod:`covana.sensors`,
-:mod:`covana.sensors.files` and the unit tables of :mod:`covana.sensors.terms`), so the
-docstrings stay the one source: after changing one, regenerate the pages with
+The page ``docs/study-format.md`` is generated from the docstring it documents
+(:mod:`covana.studies.study`), and the key table of ``docs/sensor-format.md`` from the unit
+and range tables of :mod:`covana.sensors.terms` (the rest of that page is written by hand),
+so those stay the one source: after changing one, regenerate with
 
     python tests/test_help_and_files.py
 
@@ -187,38 +187,30 @@ def _term_rows():
     return rows
 
 
-def sensor_format_page() -> str:
-    """docs/sensor-format.md from the docstrings of covana.sensors.files and covana.sensors and the
-    unit and range tables of covana.sensors.terms."""
-    import covana.sensors as sensors
-    import covana.sensors.files as files
-    from covana.sensors.catalogue import CATALOGUE
-
-    head, _, body = textwrap.dedent(files.__doc__).strip().partition("\n")
-    pkg = textwrap.dedent(sensors.__doc__)
-    stochastic = pkg[pkg.index("Stochastic terms of a sensor file"):]
+def sensor_key_table() -> str:
+    """The table of every key of a sensor file, its unit and range, from the tables of
+    covana.sensors.terms: the generated part of docs/sensor-format.md (the rest of the page is
+    written by hand, issue 17: the docstrings' fragments read badly as a user's page)."""
     table = ["| key | shape | unit (a bare number takes the first) | valid range |", "|---|---|---|---|"]
     table += [f"| `{k}` | {s} | {u} | {r} |" for k, s, u, r in _term_rows()]
-    return ("<!-- Generated from the docstrings of covana/sensors/files.py and covana/sensors/__init__.py and "
-            "the tables of covana/sensors/terms.py by tests/test_help_and_files.py: edit those, then run "
-            "python tests/test_help_and_files.py -->\n"
-            "# Sensor files\n\n"
-            "`--imu` of the analysis commands, `covana allan SENSOR`, a study's sensors and "
-            "`covana allocate --out` take a catalogue name or a sensor TOML file. The catalogue: "
-            + ", ".join(f"`{n}`" for n in CATALOGUE) + " (the files `covana/data/sensor-<name>.toml`).\n\n"
-            "Top-level keys: `name`, `description`, `base` (a catalogue name or a sensor file to start "
-            "from), and the tables `[gyro]`, `[accel]`, `[initial]`, `[baro]`; any other key is an error "
-            "naming it.\n\n"
-            f"{_inline(head.strip())}\n\n" + rst_to_markdown(body) +
-            "\n## Every key, its unit and its range\n\n"
-            "A bare number takes the unit below; a string may carry any unit of the same dimension "
-            "(\"0.3 deg/h\", \"1e-6 rad/s\"). Absent terms are zero; absent noise terms are none.\n\n"
-            + "\n".join(table) + "\n\n" + rst_to_markdown(stochastic))
+    return "\n".join(table) + "\n"
+
+
+_TABLE_START = "(python tests/test_help_and_files.py rewrites it); the rest of the page is written by hand. -->\n\n"
+_TABLE_END = "\n<!-- end of the generated table -->"
+
+
+def _sensor_page_with_table() -> str:
+    page = SENSOR_PAGE.read_text(encoding="utf-8")
+    head, start, rest = page.partition(_TABLE_START)
+    _old, end, tail = rest.partition(_TABLE_END)
+    assert start and end, "docs/sensor-format.md: the markers around the generated table are missing"
+    return head + start + sensor_key_table() + end + tail
 
 
 def _write_pages() -> None:
     STUDY_PAGE.write_text(study_format_page(), encoding="utf-8")
-    SENSOR_PAGE.write_text(sensor_format_page(), encoding="utf-8")
+    SENSOR_PAGE.write_text(_sensor_page_with_table(), encoding="utf-8")
     print(f"wrote {STUDY_PAGE} and {SENSOR_PAGE}")
 
 
@@ -328,7 +320,7 @@ def test_the_sensor_page_is_generated_and_has_every_key_with_its_unit():
     from covana.sensors import terms as tm
 
     page = SENSOR_PAGE.read_text(encoding="utf-8")
-    assert page == sensor_format_page(), REGENERATE
+    assert page == _sensor_page_with_table(), REGENERATE
     rows = {ln.split("|")[1].strip(" `"): ln for ln in page.splitlines() if ln.startswith("| `")}
     for key, unit in {**tm.TERM_UNITS, **tm.STOCHASTIC_UNITS}.items():
         assert key in rows and unit in rows[key], key

@@ -198,7 +198,8 @@ def _noise_models(doc: ReportDocument, sensors) -> None:
     doc.para("The Allan deviation of each sensor's stochastic terms (dashed) and their total (black), from the "
              "closed forms of covana.sensors.allan (white noise N/√τ, random walk K√(τ/3), first-order "
              "Gauss-Markov; a bias instability B as the sum of Gauss-Markov terms that covana propagates, "
-             "within 10 % of its flicker floor 0.664 B over its band), gyro in deg/h and accelerometer in µg, "
+             "within 2 % of its flicker floor 0.664 B over the default band, 3 % over any band), "
+             "gyro in deg/h and accelerometer in µg, "
              f"for cluster times τ from {REPORT_TAU_S[0]:g} s to {REPORT_TAU_S[-1]:g} s (`covana allan SENSOR` "
              "prints the same numbers).")
     for s_label, model in noisy:

@@ -60,8 +60,9 @@ The bias instability B is the datasheet number, the flicker floor of the Allan
 deviation being sqrt(2 ln 2 / pi) B = 0.664 B.  Flicker noise has no finite
 state model; covana replaces it by the small sum of first-order Gauss-Markov
 processes of :func:`covana.sensors.allan.flicker_terms`, whose Allan deviation
-stays within 10 % of 0.664 B over ``band`` (default 1 s to 1e4 s: below ~1 s a
-datasheet's white noise dominates, beyond a few hours its rate random walk).
+stays within 3 % of 0.664 B over ``band`` (2.0 % over the default band, 1 s to
+1e4 s: below ~1 s a datasheet's white noise dominates, beyond a few hours its
+rate random walk).
 Those Gauss-Markov processes are separate noise sources sharing the name
 ``<type>.bias_instability``; a budget shows them as one row.  Widen the band
 for missions longer than 1e4 s without an RRW term.

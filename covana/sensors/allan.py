@@ -19,8 +19,10 @@ forms below are the textbook ones (IEEE Std 952, El-Sheimy, Hou & Niu 2008):
 * quantization, step Q (angle or velocity): AVAR = 3 Q^2 / T^2.
 
 Flicker noise is not finite-dimensional; :func:`flicker_terms` replaces it by a few
-first-order Gauss-Markov processes whose summed Allan deviation stays within 10 % (in
-practice at most 2.0 %) of the floor over a band.
+first-order Gauss-Markov processes whose summed Allan deviation stays within 2.0 % of
+the floor over the default band (1 s to 1e4 s) and within 3 % over any band (2.98 % at
+worst, for a band of 1 s to 200 s: the error depends only on the band's ratio; measured
+over ratios from 10 to 1e8).
 """
 
 from __future__ import annotations
@@ -39,8 +41,9 @@ FLICKER_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
 DEFAULT_FLICKER_BAND_S = (1.0, 1e4)
 """Default band (s) over which the flicker approximation holds the floor."""
 
-FLICKER_TOLERANCE = 0.10
-"""Relative ADEV error the flicker approximation guarantees over its band (issue 10)."""
+FLICKER_TOLERANCE = 0.03
+"""Relative ADEV error the flicker approximation keeps over any band (measured 2.98 % at worst,
+2.0 % over the default band; issue 10 asked for 10 %)."""
 
 _TERMS_PER_DECADE = 1
 _GM_PEAK_RATIO = 2.0  # a GM term's ADEV peaks near T = 1.89 tau_c: centre the taus on the band / 2
@@ -163,7 +166,7 @@ def flicker_terms(B, band_s=DEFAULT_FLICKER_BAND_S) -> tuple[tuple[float, float]
     non-negative least-squares fit of the summed closed-form AVAR
     (:func:`avar_gauss_markov`), relative to the floor ``(2 ln 2 / pi) B^2``, on 200
     log-spaced cluster times over the band. The worst ADEV error over the default band
-    is 2.0 % (the issue's tolerance is 10 %). With the same spacing rule, 3 terms give
+    is 2.0 %, over any band 2.98 % (1 s to 200 s; issue 10 asked for 10 %). With the same spacing rule, 3 terms give
     19 % and 4 terms 4.5 % over the default band: one term per decade plus one keeps a
     five-fold margin, and more terms would add states (three per term and sensor type) to
     the covariance propagation for no visible gain. Outside the

@@ -191,8 +191,8 @@ class FlickerModel(_Value):
 
     Flicker noise has no finite-dimensional state model; covana approximates it
     by a small sum of first-order Gauss-Markov processes whose Allan deviation
-    stays within 10 % of the flicker floor sqrt(2 ln 2 / pi) B = 0.664 B over
-    ``band_s`` (:func:`covana.sensors.allan.flicker_terms`).
+    stays within 3 % of the flicker floor sqrt(2 ln 2 / pi) B = 0.664 B over
+    ``band_s`` (2.0 % over the default band; :func:`covana.sensors.allan.flicker_terms`).
 
     Attributes
     ----------
