@@ -443,7 +443,9 @@ def test_arw_heading_sigma_is_the_same_at_10_and_50_hz():
 VALIDATE_KEYS = {"quantity", "time_s", "predicted_sigma", "sample_sigma", "ratio", "ratio_ci_low",
                  "ratio_ci_high", "consistent"}
 VALIDATE_ADDED_KEYS = {"within_1sigma", "within_2sigma", "within_3sigma", "nees_block", "nees", "nees_low",
-                       "nees_high", "nees_consistent"}
+                       "nees_high", "nees_consistent",
+                       # issue 17: each test's result, the mean test with its bound
+                       "ratio_consistent", "sample_mean", "mean_bound", "mean_consistent", "fractions_consistent"}
 
 
 def test_cli_validate_json_records(capsys):

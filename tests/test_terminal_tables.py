@@ -127,9 +127,10 @@ def test_check_verdicts():
 def _validate_frames(ratio):
     qs = ["pos_n_m", "pos_d_m", "vel_d_mps"]
     table = pd.DataFrame({"quantity": qs, "time_s": 300.0, "predicted_sigma": 1.0, "sample_sigma": ratio,
-                          "ratio": ratio, "ratio_ci_low": 0.8, "ratio_ci_high": 1.25, "within_1sigma": 0.68,
-                          "within_2sigma": 0.95, "within_3sigma": 0.997})
-    table["consistent"] = (table.ratio >= 0.8) & (table.ratio <= 1.25)
+                          "ratio": ratio, "ratio_ci_low": 0.8 * np.array(ratio),
+                          "ratio_ci_high": 1.25 * np.array(ratio), "within_1sigma": 0.68, "within_2sigma": 0.95,
+                          "within_3sigma": 0.997})
+    table["consistent"] = (table.ratio_ci_low <= 1.0) & (table.ratio_ci_high >= 1.0)  # the interval holds 1
     ne = pd.DataFrame({"block": ["position", "velocity"], "time_s": 300.0, "nees": [3.0, 3.0], "low": 2.0,
                        "high": 4.0, "consistent": True})
     return table, ne
@@ -142,8 +143,8 @@ def test_validate_verdicts():
     table, ne = _validate_frames([1.0, 1.9, 2.1])
     assert tm.validate_verdict(table, ne) == (
         "1 of 3 checks consistent, NEES 2 of 2 within their chi-square bounds; inconsistent: pos_d_m, vel_d_mps at "
-        "300 s (the runs spread more than predicted (sample/predicted up to 2.100); vertical channel beyond the "
-        "linear model: see `covana linearity`)")
+        "300 s (sigma ratio: the runs spread more than predicted (sample/predicted up to 2.100: the covariance is "
+        "optimistic); vertical channel beyond the linear model: see `covana linearity`)")
     text = tm.validate_text(table, ne, width=80)
     verdict = tm.validate_verdict(table, ne)  # last, wrapped to the width with a hanging indent
     assert text.rstrip("\n").rsplit("\n\n", 1)[-1] == tm.fill(verdict, 80, hanging=2)

@@ -7,6 +7,7 @@ from the sensor file itself (read with tomllib here, not through covana's model)
 non-zero constant term of [gyro] and [accel] less the ones the aiding file estimates.
 """
 
+import re
 import tomllib
 from pathlib import Path
 
@@ -57,3 +58,12 @@ def test_budget_prints_the_note_with_the_constants(capsys):
     for name in _constants("dtg-t100", {"gyro.bias", "accel.bias"}):
         assert name in line
     assert "gyro.random_drift" in line  # the noise terms are still named
+    # the size of what is left out: the printed ratio is the analysis' true / design horizontal sigma
+    from covana.aided.closed_loop import analyse_aided
+    from covana.nav.trajectory import scenario
+
+    a = analyse_aided(scenario("flight"), load_sensor("dtg-t100"), load_aiding(AIDING), times_s=[60.0])
+    want = float(a.sigma().horiz_m.iloc[-1] / a.design_sigma().horiz_m.iloc[-1])
+    (shown,) = re.findall(r"true/design at 60 s: ([0-9.e+-]+) for horiz_m, up to [0-9.e+-]+ for \S+\)", line)
+    assert float(shown) == pytest.approx(want, rel=5e-3)  # 3 significant figures shown
+    assert want > 1.0  # the filter is optimistic: the note has something to say

@@ -161,15 +161,22 @@ def _event_plan(path, ms, times_s, dt_s: float, n: int, earth):
     """The model grid (every measurement and output time a node), the output times'
     grid indices, each grid point's output slot (-1: none) and the measurements due
     at each grid point, ``{grid index: [(measurement index, H_nav), ...]}``, with their
-    H at those times (checked against the path: a ZUPT while moving is refused)."""
+    H at those times (checked against the path: a ZUPT while moving is refused).
+
+    The grid ends at the last output time (the path's end without ``times_s``): the
+    filter is causal, so nothing later changes an output, and a stationary scenario
+    (41 h built in) is not propagated at a 10 Hz ZUPT's step past a 600 s output.  The
+    grid is the whole path's grid up to there (the same nodes), hence the same numbers."""
     T = float(path.duration_s)
+    end = T if times_s is None or not len(times_s) else min(T, float(np.max(times_s)))
     m_times = []
     for m in ms:
         t = m.schedule.times(T, where=m.where)
         m.check_path(path, t)
-        m_times.append(t)
+        # a time within 1e-7 s after the end is due at the end's node, as on the whole grid
+        m_times.append(t[t <= end + 1e-7])
     events = np.concatenate(m_times + ([times_s] if times_s is not None else []))
-    grid = _model_grid(T, dt_s, np.unique(events) if events.size else None)
+    grid = _model_grid(end, dt_s, np.unique(events) if events.size else None)
     if times_s is None:
         out_idx = np.arange(len(grid))
     else:

@@ -194,10 +194,19 @@ class FilterDesign:
         self.unestimated = tuple(dict.fromkeys(p.source for p in truth.parameters if p.kind == "input"
                                                and p.sigma > 0 and p.source not in estimated))
 
-    def unmodelled_note(self) -> str | None:
+    def unmodelled_note(self, ratio=None) -> str | None:
         """One sentence naming what the filter's design leaves out and the truth counts: the
         non-white noise terms it neither estimates nor models, and the random constants it
-        does not estimate; None when it leaves out nothing."""
+        does not estimate; None when it leaves out nothing.
+
+        Parameters
+        ----------
+        ratio : pandas.DataFrame, optional
+            The analysis' ``sigma_ratio()`` (true over design 1-sigma, a ``time_s`` column and
+            one per quantity): the ratios at the last time are added, the horizontal
+            position's and the largest, "(true/design at 600 s: 75 for horiz_m, up to 692 for
+            gyro.bias.x_deg_per_h)".
+        """
         noise = ", ".join(dict.fromkeys(self.unmodelled))
         constants = ", ".join(self.unestimated)
         if not (noise or constants):
@@ -205,7 +214,16 @@ class FilterDesign:
         text = f"the filter does not model {noise} (neither estimated nor white)" if noise else "the filter"
         if constants:
             text += (" and" if noise else "") + f" does not estimate the random constants {constants}"
-        return text + ": the true covariance counts them, the design covariance does not"
+        text += ": the true covariance counts them, the design covariance does not"
+        if ratio is not None and len(ratio):
+            last = ratio.iloc[-1]
+            cols = [c for c in ratio.columns if c != "time_s" and np.isfinite(float(last[c]))]
+            if cols:
+                top = max(cols, key=lambda c: float(last[c]))
+                parts = [f"{float(last[c]):.3g} for {c}" for c in ("horiz_m",) if c in cols and c != top]
+                parts.append(("up to " if parts else "") + f"{float(last[top]):.3g} for {top}")
+                text += f" (true/design at {float(last['time_s']):g} s: {', '.join(parts)})"
+        return text
 
     @property
     def process_noise(self) -> bool:

@@ -158,7 +158,7 @@ def _run_analysis(args, path, sensor, baro, times):
         a = analyse_aided(path, sensor, aiding, times_s=times, dt_s=getattr(args, "dt_s", None), baro=baro,
                           progress=_progress_bar(path))
         if a.design.unmodelled_note():
-            note(a.design.unmodelled_note())
+            note(a.design.unmodelled_note(a.sigma_ratio()))
     else:
         from covana.lincov.propagate import analyse
 

@@ -430,7 +430,7 @@ def _headline(st, a, last, sensor_name, scenario_name, path, tau, aided, aid):
         st.write(f"Aided by **{aid.name}**" + (f" ({aid.description})" if aid.description else "")
                  + ": every number is the Kalman filter's estimation error, the true 1-sigma of every source; "
                  "the filter estimates " + (", ".join(aid.filter.estimate) or "the navigation states only") + ".")
-        unmodelled = a.design.unmodelled_note()
+        unmodelled = a.design.unmodelled_note(a.sigma_ratio())
         st.write((unmodelled[0].upper() + unmodelled[1:] + ".") if unmodelled
                  else "The filter models every stochastic term and random constant of the sensor.")
     cols = st.columns(len(HEADLINE))

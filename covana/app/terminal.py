@@ -530,30 +530,64 @@ def _at_times(pairs) -> str:
     return "; ".join(f"{', '.join(dict.fromkeys(qs))} at {t:g} s" for t, qs in by_t.items())
 
 
+def _check_failures(table) -> dict:
+    """The rows of ``table`` (compare's) that fail each test, by the test's name: the
+    sigma ratio above 1 (its interval's low end above 1), below 1 (high end below 1),
+    the mean (|sample mean| beyond its bound) and the fractions inside 1/2/3 sigma
+    (a description only: not in ``consistent``).  A table without the per-test
+    columns reads them from its intervals (the fractions then pass)."""
+    yes = np.ones(len(table), bool)
+    mean_ok = (table.mean_consistent.to_numpy(bool) if "mean_consistent" in table else
+               ((table.mean_ci_low <= 0) & (table.mean_ci_high >= 0)).to_numpy(bool) if "mean_ci_low" in table else yes)
+    frac_ok = table.fractions_consistent.to_numpy(bool) if "fractions_consistent" in table else yes
+    return {"high": table[(table.ratio_ci_low > 1.0).to_numpy()], "low": table[(table.ratio_ci_high < 1.0).to_numpy()],
+            "mean": table[~mean_ok], "fractions": table[~frac_ok]}
+
+
+def _consistent_cell(row, fail) -> str:
+    """``yes``, or ``NO`` with the tests the check fails (``ratio``, ``mean``)."""
+    if bool(row.consistent):
+        return "yes"
+    tests = [n for n, t in (("ratio", ("high", "low")), ("mean", ("mean",)))
+             if any(row.Index in fail[k].index for k in t)]
+    return "NO" + (f": {', '.join(tests)}" if tests else "")
+
+
 def validate_text(table, ne, *, design=None, width: int | None = None) -> str:
     """The Monte Carlo check for a terminal: per quantity and time the predicted and sample
-    sigma (the quantity's unit), their ratio and interval, the fractions inside 1/2/3 sigma
-    (%), the verdict; the NEES; the verdict line (:func:`validate_verdict`) last."""
+    sigma and the sample mean with its bound (the quantity's unit), the sigma ratio and its
+    interval, the fractions inside 1/2/3 sigma (%; ``*``: outside their binomial interval),
+    the verdict with the tests it fails; the NEES; the verdict line (:func:`validate_verdict`)
+    last."""
     units = [split_unit(q)[1] or "" for q in table.quantity]
     keys = [Column("quantity", table.quantity, align="left"), Column("time\ns", [format_exact(t) for t in table.time_s])]
     cols = []
     names = [("predicted_sigma", "predicted\nsigma")] + ([("design_sigma", "design\nsigma")] if design is not None
                                                           else []) + [("sample_sigma", "sample\nsigma")]
+    names += [(n, h) for n, h in (("sample_mean", "sample\nmean"), ("mean_bound", "mean\nbound")) if n in table]
     for n, h in names:
         v = table[n] if n in table else design.predicted_sigma
         cols.append(Column(h, [format_value(x, u) for x, u in zip(v, units)], group="sigma"))
     cols.append(Column("unit", units, align="left", group="sigma"))
     for n, h in (("ratio", "ratio"), ("ratio_ci_low", "ratio\nlow"), ("ratio_ci_high", "ratio\nhigh")):
         cols.append(Column(h, [format_value(x) for x in table[n]], group="ratio"))
+    starred = False
     for k in (1, 2, 3):
         if f"within_{k}sigma" in table:
-            cols.append(Column(f"in {k}\nsigma %", [format_value(100 * x, "%") for x in table[f"within_{k}sigma"]],
-                               group="within"))
-    cols.append(Column("consistent", [format_value(bool(x)) for x in table.consistent], align="left", group="within"))
+            ok = table[f"within_{k}sigma_consistent"] if f"within_{k}sigma_consistent" in table else [True] * len(table)
+            starred |= not all(ok)
+            cols.append(Column(f"in {k}\nsigma %", [format_value(100 * x, "%") + ("  " if g else " *")
+                                                    for x, g in zip(table[f"within_{k}sigma"], ok)], group="within"))
+    fail = _check_failures(table)
+    cols.append(Column("consistent", [_consistent_cell(r, fail) for r in table.itertuples()], align="left",
+                       group="within"))
     if design is not None:
         cols.append(Column("design\nconsistent", [format_value(bool(x)) for x in design.consistent], align="left",
                            group="within"))
     out = [render(keys, cols, width=width)]
+    if starred:
+        out.append(fill("* outside the fraction's binomial interval for a normal error (not in the consistency)",
+                        width) + "\n")
     if len(ne):
         out.append("\nNEES (chi-square bounds)\n")
         nk = [Column("block", ne.block, align="left"), Column("time\ns", [format_exact(t) for t in ne.time_s])]
@@ -565,8 +599,13 @@ def validate_text(table, ne, *, design=None, width: int | None = None) -> str:
 
 
 def validate_verdict(table, ne, *, design=None) -> str:
-    """One line: how many checks and NEES blocks are consistent, which are not and why."""
-    ok = table.consistent.astype(bool)
+    """One line: how many checks and NEES blocks are consistent, which are not and the
+    tests they fail (the sigma ratio, with the direction: above 1 the runs spread more
+    than predicted, the covariance is optimistic; the mean; the fractions inside 1/2/3
+    sigma), and a pointer to ``covana linearity`` when the vertical channel fails in a
+    way the linear model's neglected second-order terms produce (a spread above the
+    prediction or a mean)."""
+    ok = table.consistent.to_numpy(bool)
     n, n_ok = len(table), int(ok.sum())
     ne_ok = ne.consistent.astype(bool) if len(ne) else ne.get("consistent", [])
     parts = [f"{n_ok} of {n} checks consistent"]
@@ -574,17 +613,29 @@ def validate_verdict(table, ne, *, design=None) -> str:
         parts[0] += f", NEES {int(ne_ok.sum())} of {len(ne)} within their chi-square bounds"
     bad = table[~ok]
     if len(bad):
-        high = bad[bad.ratio > bad.ratio_ci_high]
-        low = bad[~(bad.ratio > bad.ratio_ci_high)]
+        fail = {k: v.loc[v.index.intersection(bad.index)] for k, v in _check_failures(table).items()}
+        where = (lambda rows: f" of {_at_times(zip(rows.quantity, rows.time_s))}") if \
+            sum(len(v) > 0 for v in fail.values()) > 1 else (lambda rows: "")
         why = []
-        if len(high):
-            why.append(f"the runs spread more than predicted (sample/predicted up to {format_value(high.ratio.max())})")
-        if len(low):
-            why.append(f"the runs spread less than predicted (down to {format_value(low.ratio.min())}: "
-                       f"the covariance is pessimistic)")
-        if len(high) and high.quantity.isin(VERTICAL).any():
+        if len(fail["high"]):
+            why.append(f"sigma ratio{where(fail['high'])}: the runs spread more than predicted (sample/predicted up "
+                       f"to {format_value(fail['high'].ratio.max())}: the covariance is optimistic)")
+        if len(fail["low"]):
+            why.append(f"sigma ratio{where(fail['low'])}: the runs spread less than predicted (down to "
+                       f"{format_value(fail['low'].ratio.min())}: the covariance is pessimistic)")
+        m = fail["mean"]
+        if len(m):
+            bound = m.mean_bound if "mean_bound" in m else (m.mean_ci_high - m.mean_ci_low) / 2
+            why.append(f"mean{where(m)}: |sample mean| up to {format_value((m.sample_mean.abs() / bound).max())} "
+                       f"times its bound")
+        if len(fail["fractions"]):
+            why.append(f"fractions within 1/2/3 sigma{where(fail['fractions'])}: off a normal error's")
+        # the tilt term's signature: a spread above the prediction or a bias (tails come with one of them:
+        # a check that fails fails its ratio or its mean)
+        if any(v.quantity.isin(VERTICAL).any() for v in (fail["high"], fail["mean"])):
             why.append("vertical channel beyond the linear model: see `covana linearity`")
-        parts.append(f"inconsistent: {_at_times(zip(bad.quantity, bad.time_s))} ({'; '.join(why)})")
+        parts.append(f"inconsistent: {_at_times(zip(bad.quantity, bad.time_s))}" + (f" ({'; '.join(why)})" if why
+                                                                                     else ""))
     if len(ne) and not ne_ok.all():
         b = ne[~ne_ok]
         parts.append(f"NEES outside its bounds: {_at_times(zip(b.block, b.time_s))}")

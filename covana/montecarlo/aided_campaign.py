@@ -310,7 +310,7 @@ def aided_case(scenario, sensor, aiding, times_s, *, rate_hz: float, dt_filter_s
 def run_aided_campaign(scenario, sensor, aiding, times_s, runs: int, *, seed: int = 0, rate_hz: float = 50.0,
                        workers: int | None = None, dt_filter_s: float | None = None,
                        baro_tau_s: float | None = 100.0, duration_s: float | None = None,
-                       progress=None, scheduler=None, checkpoint=None) -> MonteCarloResult:
+                       progress=None, scheduler=None, checkpoint=None, on_start=None) -> MonteCarloResult:
     """Run a Monte Carlo campaign of the aided navigator (the EKF in the loop).
 
     Parameters
@@ -355,6 +355,9 @@ def run_aided_campaign(scenario, sensor, aiding, times_s, runs: int, *, seed: in
         quantities, under the aided format tag: a folder of another aiding, filter
         step or case, or of a free-inertial campaign, is refused naming the first
         setting that differs.
+    on_start : callable, optional
+        ``on_start(runs_loaded, runs)``, once, before any chunk runs (as
+        :func:`covana.montecarlo.campaign.run_campaign`).
 
     Returns
     -------
@@ -371,6 +374,7 @@ def run_aided_campaign(scenario, sensor, aiding, times_s, runs: int, *, seed: in
         _cp._check_int("workers", workers, 1, "a positive number of processes")
     if progress is not None:
         _cp._check_progress(progress)
+    _cp._check_callable("on_start", on_start)
     ac, g, design, plan = aided_case(scenario, sensor, aiding, times_s, rate_hz=rate_hz, dt_filter_s=dt_filter_s,
                                      baro_tau_s=baro_tau_s, duration_s=duration_s)
     c, aiding, dt_filter_s = ac.campaign, ac.aiding, ac.dt_filter_s
@@ -385,7 +389,7 @@ def run_aided_campaign(scenario, sensor, aiding, times_s, runs: int, *, seed: in
         store_ck = Checkpoint(checkpoint, aided_manifest(c, g.sources, aiding, design, dt_filter_s, seed, CHUNK_RUNS,
                                                          names), quantities=names, counts=("updates",))
     results, done, _ = _cp._run_stored(ac, c, sizes, seed, workers=nw, checkpoint=store_ck, progress=progress,
-                                       scheduler=scheduler, runner=run_aided_chunks)
+                                       scheduler=scheduler, runner=run_aided_chunks, on_start=on_start)
     errors = {q: np.concatenate([r[q] for r in results], axis=1) for q in names}
     info = {"chunks": len(sizes), "chunk_runs": CHUNK_RUNS, **done, "aiding": aiding,
             "dt_filter_s": float(dt_filter_s), "updates": int(results[0]["updates"]),
@@ -395,9 +399,10 @@ def run_aided_campaign(scenario, sensor, aiding, times_s, runs: int, *, seed: in
     return MonteCarloResult(time_s=np.asarray(c.times_s), errors=errors, seed=seed, campaign=c, info=info)
 
 
-def aided_analysis(result: MonteCarloResult, *, dt_s: float | None = None):
+def aided_analysis(result: MonteCarloResult, *, dt_s: float | None = None, progress=None):
     """The :func:`covana.aided.closed_loop.analyse_aided` of the result's case at its times
-    and filter step (the true and design covariance)."""
+    and filter step (the true and design covariance); ``progress(done_steps, total_steps)``
+    as there."""
     from covana.aided.closed_loop import analyse_aided
     from covana.nav.strapdown import BaroLoop
     from covana.sensors.catalogue import load_sensor
@@ -406,7 +411,7 @@ def aided_analysis(result: MonteCarloResult, *, dt_s: float | None = None):
     path = _cp._grid(c).path
     baro = None if c.baro_tau_s is None else BaroLoop.at_path_start(path, c.baro_tau_s)
     return analyse_aided(path, load_sensor(c.sensor), result.info["aiding"], times_s=result.time_s,
-                         dt_s=result.info["dt_filter_s"] if dt_s is None else dt_s, baro=baro)
+                         dt_s=result.info["dt_filter_s"] if dt_s is None else dt_s, baro=baro, progress=progress)
 
 
 def validate_aided(result: MonteCarloResult, analysis=None, *, design: bool = False, confidence=None):

@@ -412,9 +412,14 @@ def _check_progress(progress):
         raise CovanaTypeError(f"progress: expected a bool or a callable(done, total), found {progress!r}")
 
 
+def _check_callable(name, fn):
+    if fn is not None and not callable(fn):
+        raise CovanaTypeError(f"{name}: expected None or a callable(runs_loaded, n_runs), found {fn!r}")
+
+
 def run_campaign(campaign: Campaign, n_runs: int, *, seed: int = 0, workers: int | None = None,
                  scheduler=None, progress=False, checkpoint=None, max_memory_gb: float | None = None,
-                 force: bool = False) -> MonteCarloResult:
+                 force: bool = False, on_start=None) -> MonteCarloResult:
     """Run a Monte Carlo campaign.
 
     Parameters
@@ -439,6 +444,11 @@ def run_campaign(campaign: Campaign, n_runs: int, *, seed: int = 0, workers: int
         Folder where every finished chunk is saved (:mod:`covana.montecarlo.checkpoint`);
         a campaign run again with the same folder runs only the missing chunks
         and gives the same numbers.  A folder made for other settings is refused.
+    on_start : callable, optional
+        Called once as ``on_start(runs_loaded, n_runs)`` when the campaign is planned
+        and the checkpoint read, before any chunk runs (``runs_loaded``: the runs
+        ``checkpoint`` holds, 0 without one): where a command opens its progress bar
+        and says what a resume loaded.
     max_memory_gb : float, optional
         Memory the campaign may plan to use (GiB); default a fraction of the
         available memory (:func:`covana.workload.memory_limit`).
@@ -457,6 +467,7 @@ def run_campaign(campaign: Campaign, n_runs: int, *, seed: int = 0, workers: int
         _check_int("workers", workers, 1, "a positive number of processes")
     if progress is not None:
         _check_progress(progress)
+    _check_callable("on_start", on_start)
     n_runs = int(n_runs)
     g = _grid(campaign)  # validate before any worker starts (nothing per sample yet)
     n_chunks = -(-n_runs // CHUNK_RUNS)
@@ -475,7 +486,8 @@ def run_campaign(campaign: Campaign, n_runs: int, *, seed: int = 0, workers: int
         store_ck = Checkpoint(checkpoint, manifest(campaign, g.sources, seed, CHUNK_RUNS))
     results, done, est_dask = _run_stored(campaign, campaign, sizes, seed, workers=nw,
                                           per_max=-(-est.batch_runs // CHUNK_RUNS), checkpoint=store_ck,
-                                          progress=progress, scheduler=scheduler, max_memory_gb=max_memory_gb)
+                                          progress=progress, scheduler=scheduler, max_memory_gb=max_memory_gb,
+                                          on_start=on_start)
     errors = {q: np.concatenate([r[q] for r in results], axis=1) for q in QUANTITIES}
     info = {"chunks": len(sizes), "chunk_runs": CHUNK_RUNS, **done,
             "estimate": est if est_dask is None else est_dask}
@@ -486,7 +498,7 @@ def run_campaign(campaign: Campaign, n_runs: int, *, seed: int = 0, workers: int
 
 
 def _run_stored(what, campaign: Campaign, sizes, seed: int, *, workers: int, per_max: int = BATCH_RUNS // CHUNK_RUNS,
-                checkpoint=None, progress=None, scheduler=None, max_memory_gb=None, runner=None):
+                checkpoint=None, progress=None, scheduler=None, max_memory_gb=None, runner=None, on_start=None):
     """Run the chunks of a campaign that ``checkpoint`` does not hold, saving each as it finishes.
 
     The chunk store of :func:`run_campaign` and of the aided campaign: chunk i of
@@ -495,8 +507,8 @@ def _run_stored(what, campaign: Campaign, sizes, seed: int, *, workers: int, per
     :class:`Campaign` or the aided campaign), in groups of at most ``per_max``
     chunks on ``workers`` local processes or on ``scheduler``; ``campaign`` (the
     free-inertial one) gives the Dask memory plan.  ``checkpoint`` is a
-    :class:`~covana.montecarlo.checkpoint.Checkpoint` or None; ``progress`` as
-    :func:`run_campaign`.
+    :class:`~covana.montecarlo.checkpoint.Checkpoint` or None; ``progress`` and
+    ``on_start`` as :func:`run_campaign`.
 
     Returns the per-chunk results (a list of dict), ``{"chunks_run", "chunks_loaded"}``
     and the Dask plan (a CampaignEstimate, None when no chunk ran on a scheduler).
@@ -509,6 +521,8 @@ def _run_stored(what, campaign: Campaign, sizes, seed: int, *, workers: int, per
             results[i] = checkpoint.load(i, n)
     todo = [i for i, r in enumerate(results) if r is None]
     done = [n_runs - sum(sizes[i] for i in todo)]
+    if on_start is not None:
+        on_start(done[0], n_runs)
     bar = None
     if progress is True:
         from tqdm import tqdm

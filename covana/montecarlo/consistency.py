@@ -52,7 +52,16 @@ def compare(result: MonteCarloResult, analysis, *, confidence: float = DEFAULT_C
     predicted sigma), the sample sigma with its chi-square interval, their ratio
     to the predicted sigma with its interval, the fractions of runs inside 1, 2
     and 3 predicted sigma, and the verdict: consistent when the ratio interval
-    contains 1 and the mean interval contains 0.
+    contains 1 (the sigma-ratio test) and the mean interval contains 0, i.e.
+    |sample mean| <= its bound z sigma / sqrt(n) (the mean test).
+
+    The fractions test is reported beside them, not in ``consistent``: the count of
+    runs inside k predicted sigma (k = 1, 2, 3) against its binomial interval at
+    the same confidence under a normal error of the predicted sigma.  It sees the
+    tails (a non-Gaussian error, such as the second-order tilt term's in the
+    vertical channel) that the sigma and the mean can miss; being neither
+    independent of them nor calibrated jointly with them, it describes a failure
+    and leaves the verdict (and its false-alarm rate) to the two tests above.
 
     Parameters
     ----------
@@ -67,7 +76,11 @@ def compare(result: MonteCarloResult, analysis, *, confidence: float = DEFAULT_C
     pandas.DataFrame
         Columns quantity, time_s, predicted_sigma, sample_sigma, ratio,
         ratio_ci_low, ratio_ci_high, sample_mean, mean_ci_low, mean_ci_high,
-        within_1sigma, within_2sigma, within_3sigma, consistent.
+        within_1sigma, within_2sigma, within_3sigma, consistent; then the
+        tests one by one: ratio_consistent, mean_bound (the half-width of the
+        mean interval: the bound on |sample_mean|), mean_consistent,
+        within_1sigma_consistent .. within_3sigma_consistent and
+        fractions_consistent (all three).
     """
     import pandas as pd
     from scipy import stats
@@ -79,6 +92,15 @@ def compare(result: MonteCarloResult, analysis, *, confidence: float = DEFAULT_C
     alpha = 1.0 - confidence
     lo_chi, hi_chi = stats.chi2.ppf([alpha / 2, 1 - alpha / 2], N - 1)
     z = stats.norm.ppf(1 - alpha / 2)
+    p_in = 2 * stats.norm.cdf([1.0, 2.0, 3.0]) - 1  # a normal's mass inside 1, 2, 3 sigma
+    count_bounds: dict = {}  # n -> the binomial acceptance interval of each count
+
+    def counts_ok(counts, n):
+        if n not in count_bounds:
+            count_bounds[n] = (stats.binom.ppf(alpha / 2, n, p_in), stats.binom.isf(alpha / 2, n, p_in))
+        lo, hi = count_bounds[n]
+        return [bool(a <= c <= b) for c, a, b in zip(counts, lo, hi)]
+
     rows = []
     names = getattr(analysis, "quantities", QUANTITIES)  # an aided analysis adds its sensor terms
     for qi, q in enumerate(names):
@@ -95,14 +117,18 @@ def compare(result: MonteCarloResult, analysis, *, confidence: float = DEFAULT_C
             lo_c, hi_c = (stats.chi2.ppf([alpha / 2, 1 - alpha / 2], n - 1) if n != N else (lo_chi, hi_chi))
             r_lo, r_hi = s * np.sqrt((n - 1) / hi_c) / sig_p, s * np.sqrt((n - 1) / lo_c) / sig_p
             half = z * sig_p / np.sqrt(n)
-            inside = [float(np.mean(np.abs(x) <= k * sig_p)) for k in (1, 2, 3)]
-            ok = bool(r_lo <= 1.0 <= r_hi and abs(m) <= half)
+            counts = [int(np.sum(np.abs(x) <= k * sig_p)) for k in (1, 2, 3)]
+            inside = [c / n for c in counts]
+            frac_ok = counts_ok(counts, n)
+            ratio_ok, mean_ok = bool(r_lo <= 1.0 <= r_hi), bool(abs(m) <= half)
             rows.append((q, float(result.time_s[t]), sig_p, s, s / sig_p, r_lo, r_hi, m, m - half, m + half,
-                         *inside, ok))
+                         *inside, ratio_ok and mean_ok, ratio_ok, half, mean_ok, *frac_ok, all(frac_ok)))
     return pd.DataFrame(rows, columns=["quantity", "time_s", "predicted_sigma", "sample_sigma", "ratio",
                                        "ratio_ci_low", "ratio_ci_high", "sample_mean", "mean_ci_low",
                                        "mean_ci_high", "within_1sigma", "within_2sigma", "within_3sigma",
-                                       "consistent"])
+                                       "consistent", "ratio_consistent", "mean_bound", "mean_consistent",
+                                       "within_1sigma_consistent", "within_2sigma_consistent",
+                                       "within_3sigma_consistent", "fractions_consistent"])
 
 
 def nees(result: MonteCarloResult, analysis, *, confidence: float = DEFAULT_CONFIDENCE):
