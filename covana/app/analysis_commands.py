@@ -118,8 +118,9 @@ def _check_analysis(args, path, sensor, n_outputs: int, *, option: str, baro, wh
                       **_limits(args))
 
 
-def _progress_bar(path=None):
-    """A tqdm bar on stderr for propagations (None when stderr is not a terminal)."""
+def _progress_bar(path=None, *, desc: str = "propagate", unit: str = "step"):
+    """A tqdm bar on stderr for propagations, or the Monte Carlo's runs (``desc``, ``unit``),
+    as a callback ``update(done, total)`` (None when stderr is not a terminal)."""
     if not sys.stderr.isatty():
         return None
     from tqdm import tqdm
@@ -128,7 +129,7 @@ def _progress_bar(path=None):
 
     def update(done, total):
         if "bar" not in bar:
-            bar["bar"] = tqdm(total=total, desc="propagate", unit="step", leave=False)
+            bar["bar"] = tqdm(total=total, initial=done, desc=desc, unit=unit, leave=False)
         bar["bar"].n = done
         bar["bar"].refresh()
         if done >= total:
@@ -347,13 +348,29 @@ def _connect_timeout(args):
     return float(parse_timedelta(dask.config.get("distributed.comm.timeouts.connect", "30s"), default="seconds"))
 
 
+def _campaign_hooks(args) -> dict:
+    """The Monte Carlo's callbacks: ``on_start`` says in one note what a --checkpoint resume
+    loaded and opens the bar, ``progress`` moves it (a bar over the runs on a terminal,
+    nothing in a pipe)."""
+    bar = _progress_bar(desc="monte carlo", unit="run")
+
+    def start(loaded, total):
+        if loaded:
+            note(f"--checkpoint {args.checkpoint}: resumed, {loaded} of {total} runs loaded from it, "
+                 f"{total - loaded} to run")
+        if bar is not None:
+            bar(loaded, total)  # shown from the start, not from the first finished group
+
+    return {"progress": bar, "on_start": start}
+
+
 def _run_campaign(args, campaign):
     from covana.montecarlo.campaign import run_campaign
 
     # the campaign estimates its own memory and time before it allocates (estimate_campaign)
     return _on_scheduler(args, lambda: run_campaign(campaign, args.runs, seed=args.seed, workers=args.workers,
-                                                    scheduler=args.scheduler, progress=sys.stderr.isatty(),
-                                                    checkpoint=args.checkpoint, **_limits(args)))
+                                                    scheduler=args.scheduler, checkpoint=args.checkpoint,
+                                                    **_campaign_hooks(args), **_limits(args)))
 
 
 def _on_scheduler(args, call):
@@ -396,7 +413,7 @@ def cmd_validate(args) -> int:
     campaign = Campaign(args.scenario, sensor, tuple(times), rate_hz=args.rate_hz,
                         baro_tau_s=None if args.no_baro else args.baro_tau_s)
     result = _run_campaign(args, campaign)
-    a = analyse(path, sensor, times_s=times, baro=baro)
+    a = analyse(path, sensor, times_s=times, baro=baro, progress=_progress_bar(path))
     _euler_note(a)
     table = compare(result, a, confidence=args.confidence)
     ne = nees(result, a, confidence=args.confidence)
@@ -414,14 +431,18 @@ def cmd_validate(args) -> int:
 
 def _validate_records(table, ne, cols):
     """The JSON records of ``validate``: ``cols`` of each check, the fractions of the runs
-    inside 1/2/3 sigma, and the NEES of the check's block (position, velocity, attitude) at
-    its time (``nees``, ``nees_low``, ``nees_high``, ``nees_consistent``; null for a quantity
-    outside the blocks, such as roll or an aided filter's sensor terms)."""
+    inside 1/2/3 sigma, each test's result (``ratio_consistent``; the mean test's
+    ``sample_mean``, its bound ``mean_bound`` on |sample_mean| and ``mean_consistent``;
+    ``fractions_consistent``, not in ``consistent``), and the NEES of the check's block
+    (position, velocity, attitude) at its time (``nees``, ``nees_low``, ``nees_high``,
+    ``nees_consistent``; null for a quantity outside the blocks, such as roll or an aided
+    filter's sensor terms)."""
     from covana.montecarlo.consistency import NEES_BLOCKS
 
     block_of = {q: b for b, qs in NEES_BLOCKS.items() for q in qs}
     by = {(r.block, float(r.time_s)): r for r in ne.itertuples()}
-    extra = [c for c in ("within_1sigma", "within_2sigma", "within_3sigma") if c in table.columns]
+    extra = [c for c in ("within_1sigma", "within_2sigma", "within_3sigma", "ratio_consistent", "sample_mean",
+                         "mean_bound", "mean_consistent", "fractions_consistent") if c in table.columns]
     out = table[list(cols) + extra].to_dict(orient="records")
     for rec in out:
         b = block_of.get(rec["quantity"])
@@ -447,6 +468,24 @@ def _aided_duration(path, aiding, times):
     return float(min(path.duration_s, max(list(times) + ends)))
 
 
+def _aided_step_note(path, sensor, aiding, a) -> None:
+    """One line when validate's analysis, at the Monte Carlo filter's step (its EKF's
+    covariance step), is not at the model step ``budget --aiding`` takes by default: the
+    predicted sigma then differs from budget's total by the discretization (0.16 % and
+    more on the flight with GNSS at 1 Hz: 1 s against 0.1 s)."""
+    from covana.aided.closed_loop import aided_model
+
+    dt = float(a.info["dt_s"])
+    try:
+        dt_budget = float(aided_model(path, sensor, aiding, None, a.info["baro"])[2])
+    except CovanaValueError:
+        return  # budget refuses its default step here: nothing to compare with
+    if abs(dt_budget - dt) > 1e-9 * dt:
+        note(f"predicted sigma: the covariance at the Monte Carlo filter's {dt:g} s step; budget --aiding takes a "
+             f"{dt_budget:g} s model step by default, so its total differs a little (budget --dt-s {dt:g} gives "
+             f"these numbers)")
+
+
 def _validate_aided(args, path, sensor, times) -> int:
     """``validate --aiding``: the EKF in the loop against the true (and design) covariance."""
     import json
@@ -458,10 +497,10 @@ def _validate_aided(args, path, sensor, times) -> int:
     result = _on_scheduler(args, lambda: run_aided_campaign(
         args.scenario, sensor, aiding, times, args.runs, seed=args.seed, rate_hz=args.rate_hz,
         workers=args.workers, scheduler=args.scheduler, baro_tau_s=None if args.no_baro else args.baro_tau_s,
-        duration_s=_aided_duration(path, aiding, times), checkpoint=args.checkpoint,
-        progress=sys.stderr.isatty()))
-    a = aided_analysis(result)
+        duration_s=_aided_duration(path, aiding, times), checkpoint=args.checkpoint, **_campaign_hooks(args)))
+    a = aided_analysis(result, progress=_progress_bar(path))
     _euler_note(a)
+    _aided_step_note(path, sensor, aiding, a)
     table = validate_aided(result, a, confidence=args.confidence)
     design = validate_aided(result, a, design=True, confidence=args.confidence)
     ne = nees(result, a, confidence=args.confidence)
