@@ -177,5 +177,32 @@ def json_records(df) -> str:
     return json.dumps(records, separators=(",", ":"), allow_nan=False, default=str)
 
 
-__all__ = ["FORMATS", "current_umask", "format_table", "json_records", "read_toml", "toml_text", "write_atomic",
+def csv_text(df, float_format: str | None = None) -> str:
+    """``df.to_csv(index=False, float_format=float_format)``, the same text, about twice
+    as fast for a frame of floats (a 43201 x 16 history: 0.9 s against 1.8 s at %.17g).
+
+    pandas formats each value in Python; here one printf-style pass formats them all
+    (``float_format``, default ``%r``: repr, pandas' own default), and NaN becomes the
+    empty field pandas writes.  Other frames (non-float columns, names that need quoting)
+    go to pandas.  Lines end in a line feed (written in text mode they become the
+    platform's, as pandas writes a file).  The one place the fast path lives (issue 17).
+    """
+    import re
+
+    import numpy as np
+    from pandas.api.types import is_float_dtype
+
+    names = [str(c) for c in df.columns]
+    if (len(names) == 0 or not all(is_float_dtype(t) for t in df.dtypes)
+            or any(set(c) & set(',"\r\n') or c != c.strip() for c in names)):
+        return df.to_csv(index=False, float_format=float_format)
+    X = df.to_numpy(dtype=float, na_value=np.nan)
+    row = ",".join([float_format or "%r"] * X.shape[1]) + "\n"
+    body = (row * X.shape[0]) % tuple(X.ravel().tolist())
+    if np.isnan(X).any():
+        body = re.sub(r"(?<![^,\n])nan(?![^,\n])", "", body)
+    return ",".join(names) + "\n" + body
+
+
+__all__ = ["FORMATS", "csv_text", "current_umask", "format_table", "json_records", "read_toml", "toml_text", "write_atomic",
            "write_text_atomic"]

@@ -66,7 +66,10 @@ SECONDS_PER_MOVING_STEP = 90e-6
 #: once; the chunk loop's overhead: 20 us measured over 30 days).
 SECONDS_PER_REST_STEP = 20e-6
 #: Linear analysis: seconds per output time (it breaks a run of identical steps and is
-#: walked in Python; 1.1 ms measured at rest, 0.6 ms moving, with the sigmas).
+#: walked in Python; 1.1 ms measured at rest, 0.6 ms moving, with the sigmas).  An evenly
+#: sampled history at rest of 128 outputs or more takes the time-invariant path instead
+#: (issue 17: 25 to 35 us an output with the sigmas, nav-rlg over 30 days every minute, CPU
+#: time), for which this and SECONDS_PER_REST_STEP are upper bounds.
 SECONDS_PER_OUTPUT = 1.2e-3
 
 #: Aided analysis (:func:`aided_work`): fixed memory, the libraries and the model of the

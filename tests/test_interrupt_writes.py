@@ -46,10 +46,9 @@ def _run_interrupted(tmp_path, capsys, argv, out_name):
 
 @pytest.mark.parametrize("argv", [
     ["trajectory", "flight", "--rate-hz", "1", "--duration-s", "20", "--out", "{out}"],
-    ["propagate", "flight", "--imu", "fog-910", "--every-s", "60", "--out", "{out}"],
     ["simulate", "ballistic", "--imu", "fog-910", "--seed", "1", "--rate-hz", "20", "--every-s", "10",
      "--out", "{out}"],
-], ids=["trajectory", "propagate", "simulate"])
+], ids=["trajectory", "simulate"])
 def test_csv_commands(tmp_path, capsys, monkeypatch, argv):
     import pandas as pd
 
@@ -68,7 +67,8 @@ def test_trade_plot(tmp_path, capsys, monkeypatch):
     _run_interrupted(tmp_path, capsys, ["trade", study, "--plot", tmp_path / "t.png"], "t.png")
 
 
-def test_allocate_out(tmp_path, capsys, monkeypatch):
+def _interrupting_io_open(monkeypatch):
+    """covana.io's text writes (write_text_atomic) write half their text, then are interrupted."""
     import covana.io
 
     def fake_open(file, mode="r", *a, **kw):
@@ -84,8 +84,20 @@ def test_allocate_out(tmp_path, capsys, monkeypatch):
         return fh
 
     monkeypatch.setattr(covana.io, "open", fake_open, raising=False)
+
+
+def test_allocate_out(tmp_path, capsys, monkeypatch):
+    _interrupting_io_open(monkeypatch)
     _run_interrupted(tmp_path, capsys, ["allocate", EXAMPLES / "study-allocate.toml", "--out",
                                         tmp_path / "a.toml"], "a.toml")
+
+
+def test_propagate_out(tmp_path, capsys, monkeypatch):
+    """propagate writes its CSV text (covana.io.csv_text) through write_text_atomic."""
+    _interrupting_io_open(monkeypatch)
+    out = tmp_path / "out.csv"
+    _run_interrupted(tmp_path, capsys, ["propagate", "flight", "--imu", "fog-910", "--every-s", "60", "--out", out],
+                     "out.csv")
 
 
 def test_report_folder(tmp_path, monkeypatch):

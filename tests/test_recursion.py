@@ -103,3 +103,40 @@ def test_shaped_covariance_recursion_is_the_augmented_congruence(steps):
     assert np.allclose(Pxe, Pa[:N, N:], rtol=1e-12, atol=1e-12 * scale)
     assert np.allclose(Pee, np.diagonal(Pa[N:, N:]), rtol=1e-12)
     assert np.array_equal(out, np.swapaxes(out, 1, 2))
+
+
+def test_affine_history():
+    """out[k + 1] = A out[k] + b, one constant map (the sensitivities of a history at rest)."""
+    from covana.lincov.recursion import affine_history
+
+    rng = np.random.default_rng(17)
+    A = np.eye(N) + 0.05 * rng.standard_normal((N, N))
+    b = rng.standard_normal((N, P))
+    out = np.empty((K + 1, N, P))
+    out[0] = rng.standard_normal((N, P))
+    want = [out[0].copy()]
+    for _ in range(K):
+        want.append(A @ want[-1] + b)
+    affine_history(A, b, out)
+    np.testing.assert_allclose(out, np.array(want), rtol=1e-12, atol=1e-12 * np.abs(want).max())  # same sums
+
+
+def test_congruence_history():
+    """out[k + 1] = Phi out[k] Phi^T + Phi E[k] + (Phi E[k])^T + D[k], exactly symmetric."""
+    from covana.lincov.recursion import congruence_history
+
+    rng = np.random.default_rng(18)
+    Phi = np.eye(N) + 0.05 * rng.standard_normal((N, N))
+    E = rng.standard_normal((K, N, N))
+    A = rng.standard_normal((K, N, N))
+    D = A @ np.swapaxes(A, 1, 2)
+    out = np.empty((K + 1, N, N))
+    out[0] = D[0]
+    want = [D[0]]
+    for k in range(K):
+        X = Phi @ E[k]
+        want.append(Phi @ want[-1] @ Phi.T + X + X.T + D[k])
+    congruence_history(Phi, E, D, out)
+    want = np.array(want)
+    np.testing.assert_allclose(out, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())  # same sums, other order
+    assert np.array_equal(out, np.swapaxes(out, 1, 2))

@@ -18,7 +18,7 @@ import numpy as np
 from covana.app.options import default_times
 from covana.app.terminal import budget_markdown, budget_text, check_rank_by, fill, validate_text, validate_verdict
 from covana.errors import CovanaValueError
-from covana.io import format_table, write_atomic
+from covana.io import csv_text, format_table, write_atomic, write_text_atomic
 from covana.workload import check, trajectory_work
 
 #: Columns of ``covana trajectory`` (issue 2, item 8), in this order.
@@ -287,7 +287,7 @@ def cmd_propagate(args) -> int:
         design, ratio = a.design_sigma(), a.sigma_ratio()
         cols = [c for c in df.columns if c != "time_s"]
         df = pd.concat([df, design[cols].add_prefix("design_"), ratio[cols].add_prefix("ratio_")], axis=1)
-    out = write_atomic(args.out, lambda tmp: df.to_csv(tmp, index=False, float_format="%.17g"))
+    out = write_text_atomic(args.out, csv_text(df, "%.17g"))
     print(f"wrote {out} ({len(df)} rows, 1-sigma every {args.every_s:g} s)")
     return 0
 

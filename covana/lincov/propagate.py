@@ -45,7 +45,8 @@ from covana.lincov.error_model import BARO_STATE, INS_STATES, F_matrix, G_matrix
 from covana.errors import CovanaValueError
 from covana.nav.imu import inverse_mechanization
 from covana.nav.frames import euler_defined
-from covana.lincov.recursion import affine_recursion, shaped_covariance_recursion
+from covana.lincov.recursion import (affine_history, affine_recursion, congruence_history,
+                                     shaped_covariance_recursion)
 from covana.lincov.shaping import shaped_noise_terms, white_noise_terms
 from covana.sensors.sources import SourceSet, euler_error_matrix
 from covana.units import ARCSEC
@@ -80,6 +81,8 @@ BARO_STEPS = 30.0
 MAX_STEPS_PER_TAU = 100.0
 
 _CHUNK_STEPS = 2048
+# output times whose scaled sensitivities Analysis.covariance forms at once
+_COVARIANCE_BLOCK = 4096
 # chunks with at most this many runs of identical steps are walked run by run
 _MAX_RUNS = 64
 _NODES = 1
@@ -145,8 +148,17 @@ class Analysis:
     def covariance(self, sigma=None):
         """Total error-state covariance (T, n, n); ``sigma`` overrides the parameters' 1-sigma."""
         sig = self.sources.sigma if sigma is None else np.asarray(sigma, dtype=float)
-        SS = self.S * sig[None, None, :]
-        return SS @ np.swapaxes(SS, 1, 2) + self.P_noise.sum(axis=1)
+        N = self.noise_total()
+        out = np.empty(N.shape)
+        for a in range(0, len(out), _COVARIANCE_BLOCK):  # the scaled S one block of times at a time
+            SS = self.S[a:a + _COVARIANCE_BLOCK] * sig
+            np.matmul(SS, np.swapaxes(SS, 1, 2), out=out[a:a + _COVARIANCE_BLOCK])
+        out += N
+        return out
+
+    def noise_total(self):
+        """The covariance of all noise sources together, sum_j P_j, shape (T, n, n)."""
+        return self.P_noise.sum(axis=1)
 
     def parameter_variances(self):
         """Output variance per unit parameter variance, shape (T, 12, P): (H S_p)^2."""
@@ -171,7 +183,7 @@ class Analysis:
 
         from covana.lincov.stats import cep
 
-        Y = np.einsum("tqn,tnm,trm->tqr", self.H, P, self.H)
+        Y = self.H @ P @ np.swapaxes(self.H, 1, 2)
         var = np.diagonal(Y, axis1=1, axis2=2)
         df = pd.DataFrame(np.sqrt(np.maximum(var, 0.0)), columns=list(self.quantities))
         df.insert(0, "time_s", self.time_s)
@@ -508,6 +520,235 @@ def _power(Phi, D, m: int, step):
     return A, b
 
 
+#: A history at rest with at least this many output times, evenly spaced on a uniform
+#: model grid, takes the time-invariant path (:func:`_rest_history`); fewer are walked by
+#: the general loop above.
+REST_HISTORY_MIN_OUTPUTS = 128
+
+
+#: Largest m n k of one matrix product in the history at rest: OpenBLAS runs a product
+#: below 2^18 multiply-adds on one thread and spreads larger ones over its threads, which
+#: made these thin, memory-bound products 5 to 20 times slower on a loaded 2-core machine
+#: (measured for issue 17); the products are cut into row blocks below it.
+_GEMM_MNK = 2**18
+
+
+def _matmul_rows(X, W, out):
+    """out = X @ W for a 2-D X (rows, k) and W (k, n), in row blocks of fewer than
+    `_GEMM_MNK` multiply-adds (``out`` may be a strided view)."""
+    rows = max(1, _GEMM_MNK // max(1, W.shape[0] * W.shape[1]))
+    for a in range(0, X.shape[0], rows):
+        np.matmul(X[a:a + rows], W, out=out[a:a + rows])
+    return out
+
+
+def _column_history(Mt, d, z0, K: int):
+    """Rows z_c(0 .. K) of z_c(k + 1) = M_c z_c(k) + d_c for a stack of columns c, written
+    as rows (z^T <- z^T M_c^T + d_c^T; Mt (R, m, m) holds the M_c^T, d and z0 (R, m)),
+    shape (R, K + 1, m).
+
+    By doubling: z_{j+B} = M^B z_j + c_B for j < B, c_B = sum_{i<B} M^i d, with
+    (M^{2B}, c_{2B}) = (M^B M^B, M^B c_B + c_B) as in :func:`_power`: log2(K) levels of
+    one batched product each, instead of K dependent steps."""
+    R, m = z0.shape
+    out = np.empty((R, K + 1, m))
+    out[:, 0] = z0
+    Mb, db = Mt, d[:, None, :]
+    B = 1
+    while B <= K:
+        nb = min(B, K + 1 - B)
+        blk = out[:, B:B + nb]
+        for c in range(R):
+            _matmul_rows(out[c, :nb], Mb[c], blk[c])
+        blk += db
+        if 2 * B <= K:
+            Mb, db = Mb @ Mb, db @ Mb + db
+        B *= 2
+    return out
+
+
+def _covariance_history(M, Q, P0, K: int):
+    """P_0 .. P_K of P_{k+1} = M P_k M^T + Q (symmetric Q, P0), shape (K + 1, m, m), by
+    doubling as :func:`_column_history` (P_{j+B} = M^B P_j M^{B T} + W_B); each level's M^B P M^{B T} is two matrix
+    products over the whole block (P M^T, then (P M^T)^T M^T = M P M^T), symmetrised."""
+    m = M.shape[0]
+    out = np.empty((K + 1, m, m))
+    out[0] = P0
+    Mb, Qb = M, Q
+    B = 1
+    while B <= K:
+        nb = min(B, K + 1 - B)
+        X = _matmul_rows(out[:nb].reshape(nb * m, m), Mb.T, np.empty((nb * m, m))).reshape(nb, m, m)
+        Y = _matmul_rows(np.swapaxes(X, 1, 2).reshape(nb * m, m), Mb.T, np.empty((nb * m, m))).reshape(nb, m, m)
+        out[B:B + nb] = 0.5 * (Y + np.swapaxes(Y, 1, 2)) + Qb
+        if 2 * B <= K:
+            Mb, Qb = Mb @ Mb, _covariance_step(Mb, Qb, Qb)
+        B *= 2
+    return out
+
+
+def _rest_maps(noise, Phia, Qda, n: int, m: int):
+    """Each noise source's map over an output interval of m identical model steps:
+    (M, Q) of P -> M P M^T + Q, over its own states (n, or n + r with its filter states)."""
+    maps = []
+    for j, src in enumerate(noise):
+        na = n + (0 if src.model == "white" else src.n_states)
+        M, Q = _power(Phia[j, :na, :na], Qda[j, :na, :na], m, _covariance_step)
+        maps.append((M, 0.5 * (Q + Q.T)))
+    return maps
+
+
+def _rest_noise_total(noise, maps, P0, K: int):
+    """sum_j P_j at the K + 1 output times, (K + 1, n, n), without forming each P_j.
+
+    A source with filter states e (r channels, one scale a = exp(-beta h) of the interval
+    for all of them) has M = [[Phi, Gamma], [0, a I]], and its blocks obey (as in
+    `covana.lincov.recursion`)::
+
+        Pxx' = Phi Pxx Phi^T + U Gamma^T + Gamma U^T + Qxx,   U = Phi Pxe + Gamma Pee / 2
+        Pxe' = a (Phi Pxe + Gamma Pee) + Qxe,                  Pee' = a^2 Pee + Qee
+
+    Pxe and Pee are column by column an affine recursion of their own (doubled over all
+    times at once), and the sum of the Pxx over the sources is then one recursion
+    N' = Phi N Phi^T + sum_j (U_j Gamma_j^T + Gamma_j U_j^T + Qxx_j) of n x n matrices.
+    Phi is the INS block of every source's M: the same step exponential of F, and the same
+    m-th power (a source's Van Loan block gives it, not the sensitivities' exponential, which
+    may differ in the last digits: the sum stays that of the per-source P_j).
+    """
+    n = P0.shape[1] - 3
+    Phi = maps[0][0][:n, :n]
+    Qxx = np.zeros((n, n))
+    Mt, d, z0, G = [], [], [], []
+    for j, (src, (M, Q)) in enumerate(zip(noise, maps)):
+        Qxx += Q[:n, :n]
+        if src.model == "white":
+            continue
+        a = M[n, n]
+        for c in range(src.n_states):
+            Mc = np.zeros((n + 1, n + 1))
+            Mc[:n, :n] = a * M[:n, :n]
+            Mc[:n, n] = a * M[:n, n + c]
+            Mc[n, n] = a * a
+            Mt.append(Mc.T)
+            d.append(np.append(Q[:n, n + c], Q[n + c, n + c]))
+            z0.append(np.append(np.zeros(n), P0[j, n + c, n + c]))
+            G.append(M[:n, n + c])
+    if G:
+        Z = _column_history(np.array(Mt), np.array(d), np.array(z0), K - 1)  # (R, K, n + 1): [Pxe_c, Pee_c]
+        G = np.array(G)  # (R, n): gamma_c, the columns of the sources' Gamma
+        R = len(G)
+        # sum_c (U_c gamma_c^T + gamma_c U_c^T) = Phi E + E^T Phi^T + D, with E = sum_c Pxe_c gamma_c^T
+        # and D = sum_c Pee_c gamma_c gamma_c^T: E and D are products over the columns c (E's
+        # rows are those of Z: the last, sum_c Pee_c gamma_c, goes unused), Phi E is formed
+        # in the compiled recursion
+        E = _matmul_rows(Z.reshape(R, K * (n + 1)).T, G, np.empty((K * (n + 1), n))).reshape(K, n + 1, n)[:, :n]
+        GG = (G[:, :, None] * G[:, None, :]).reshape(R, n * n)
+        D = _matmul_rows(Z[:, :, n].T, GG, np.empty((K, n * n))).reshape(K, n, n)
+        D += Qxx
+    else:
+        E = np.zeros((K, n, n))
+        D = np.broadcast_to(Qxx, (K, n, n))
+    out = np.empty((K + 1, n, n))
+    out[0] = 0.0
+    congruence_history(np.ascontiguousarray(Phi), np.ascontiguousarray(E), np.ascontiguousarray(D), out)
+    return out
+
+
+def _rest_noise_sources(noise, maps, P0, n: int, K: int):
+    """Each source's P_j at the K + 1 output times, (K + 1, J, n, n)."""
+    out = np.empty((K + 1, len(noise), n, n))
+    for j, (M, Q) in enumerate(maps):
+        na = M.shape[0]
+        out[:, j] = _covariance_history(M, Q, P0[j, :na, :na], K)[:, :n, :n]
+    return out
+
+
+class RestAnalysis(Analysis):
+    """The :class:`Analysis` of an evenly sampled history at rest (:func:`_rest_history`).
+
+    The sum of the noise covariances is computed with the analysis (``covariance`` and
+    ``sigma`` use it); the per-source ``P_noise`` (T, J, n, n), which costs J times as
+    much, is formed on first access (a budget, ``noise_variances``) and kept.
+    """
+
+    @property
+    def P_noise(self):
+        v = self.__dict__["_P_noise"]
+        if callable(v):
+            v = self.__dict__["_P_noise"] = v()
+        return v
+
+    @P_noise.setter
+    def P_noise(self, value):
+        self.__dict__["_P_noise"] = value
+        self.__dict__.pop("_noise_sum", None)
+
+    def noise_total(self):
+        v = self.__dict__.get("_noise_sum")
+        return super().noise_total() if v is None else v
+
+
+def _rest_plan(grid, out_idx, moving: bool):
+    """m, the model steps per output interval, when the outputs are every m-th point of a
+    uniform grid from 0 (at rest, at least REST_HISTORY_MIN_OUTPUTS of them); else None."""
+    if moving or len(out_idx) < REST_HISTORY_MIN_OUTPUTS or out_idx[0] != 0:
+        return None
+    m = int(out_idx[1] - out_idx[0])
+    if m < 1 or np.any(np.diff(out_idx) != m):
+        return None
+    steps = np.diff(grid[:out_idx[-1] + 1])
+    return m if np.all(steps == steps[0]) else None
+
+
+def _rest_history(path, sources, baro, earth, grid, m: int, n_out: int, order, S0, n: int, states,
+                  dt_s: float, progress):
+    """The analysis at n_out outputs every m steps of a uniform grid at rest.
+
+    Every model step is the same (a constant reference), so every output interval has the
+    same maps: S -> A S + b and, per noise source, P -> M P M^T + Q (the m-fold powers of
+    the step's maps, by squaring as the general loop's runs are).  The outputs are then a
+    time-invariant recursion of one n x n map, walked output to output in compiled code
+    (the sensitivities: `covana.lincov.recursion.affine_history`; the noise sources'
+    sum: :func:`_rest_noise_total`) instead of by the chunked step loop.
+    """
+    noise = sources.noise
+    K = len(grid) - 1
+    F, GB, Gm = _step_averages(path, grid[0:1], grid[1:2], sources, baro, earth, order)
+    _check_finite_model(F, GB, grid[0:1], sources)
+    dt = grid[1:2] - grid[0:1]
+    d = van_loan(F, dt, B=np.eye(n)[None])
+    n_expm = d.n_expm
+    A, b = _power(d.Phi[0], d.Gamma[0] @ GB[0], m, _affine_step)
+    b_src = np.empty_like(b)
+    b_src[:, order] = b  # back in the sources' order
+    S = np.empty((n_out,) + S0.shape)
+    S[0] = S0
+    affine_history(np.ascontiguousarray(A), np.ascontiguousarray(b_src), S)
+    P0 = _noise_P0(noise, n)
+    J = len(noise)
+    if J:
+        Phia, Qda, k_expm = _noise_augmented(noise, F, Gm, dt, np.array([0]))
+        n_expm += k_expm
+        maps = _rest_maps(noise, Phia[0], Qda[0], n, m)
+        total = _rest_noise_total(noise, maps, P0, n_out - 1)
+    else:
+        maps, total = [], np.zeros((n_out, n, n))
+    if not (np.all(np.isfinite(S)) and np.all(np.isfinite(total))):
+        P_out = _rest_noise_sources(noise, maps, P0, n, n_out - 1)
+        _check_finite_result(noise, S, P_out, float(path.duration_s), dt_s)
+    if progress is not None:
+        progress(K, K)
+    times = grid[::m][:n_out]
+    ref_out = path.evaluate(times)
+    H = output_map(ref_out, n, earth=earth)
+    a = RestAnalysis(time_s=times, sources=sources, S=S,
+                     P_noise=lambda: _rest_noise_sources(noise, maps, P0, n, n_out - 1), H=H, states=states,
+                     reference=ref_out,
+                     info={"n_steps": K, "n_expm": n_expm, "dt_s": dt_s, "baro": baro, "rest_history": m})
+    a.__dict__["_noise_sum"] = total
+    return a
+
+
 def output_times(times_s, duration_s: float):
     """Sorted unique output times within the trajectory (None stays None: every step).
 
@@ -589,12 +830,17 @@ def analyse(path, sensor, *, times_s=None, dt_s: float | None = None, baro="defa
     # back in the sources' order at the end
     order = sources.channel_order()
     gb_rows = _input_rows(baro)
-    S = sources.initial_state(float(ref0.lat_rad[0]), float(ref0.h_m[0]), ref0.C_nb[0], ref0.euler_rad[0],
-                              n, earth=earth)[:, order]
+    S0 = sources.initial_state(float(ref0.lat_rad[0]), float(ref0.h_m[0]), ref0.C_nb[0], ref0.euler_rad[0],
+                               n, earth=earth)
+    n_out = int(is_out.sum())
+    m = _rest_plan(grid, out_idx, moving)
+    if m is not None:  # an evenly sampled history at rest: all output intervals alike
+        return _rest_history(path, sources, baro, earth, grid, m, n_out, order, S0, n, states, float(dt_s),
+                             progress)
+    S = S0[:, order]
     noise = sources.noise
     J = len(noise)
     Pj = _noise_P0(noise, n)
-    n_out = int(is_out.sum())
     S_out = np.zeros((n_out, n, Pn))
     P_out = np.zeros((n_out, J, n, n))
 

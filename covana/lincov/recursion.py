@@ -121,3 +121,43 @@ def shaped_covariance_recursion(Phi, Gamma, alpha, Qxx, Qxe, Qee, Pxx, Pxe, Pee,
         s = record[k]
         if s >= 0:
             out[s] = Pxx
+
+
+@numba.njit(cache=True, nogil=True)
+def congruence_history(Phi, E, D, out):  # pragma: no cover - compiled
+    """out[k + 1] = Phi out[k] Phi^T + Phi E[k] + (Phi E[k])^T + D[k] for k = 0 .. K - 1 (one
+    constant Phi, symmetric D); out[0] holds the start.  Formed on the upper triangle and
+    mirrored, so every out[k] is exactly symmetric."""
+    K = D.shape[0]
+    n = Phi.shape[0]
+    T = np.empty((n, n))
+    N = np.empty((n, n))
+    X = np.empty((n, n))
+    for k in range(K):
+        _congruence(Phi, out[k], T, N)
+        for i in range(n):
+            for l in range(n):
+                s = 0.0
+                for j in range(n):
+                    s += Phi[i, j] * E[k, j, l]
+                X[i, l] = s
+        for i in range(n):
+            for l in range(i, n):
+                s = N[i, l] + X[i, l] + X[l, i] + D[k, i, l]
+                out[k + 1, i, l] = s
+                out[k + 1, l, i] = s
+
+
+@numba.njit(cache=True, nogil=True)
+def affine_history(A, b, out):  # pragma: no cover - compiled
+    """out[k + 1] = A out[k] + b for k = 0 .. K - 1 (one constant A (n, n) and b (n, P));
+    out[0] holds the start.  The sensitivities of a history at rest, output to output."""
+    n, P = b.shape
+    for k in range(out.shape[0] - 1):
+        for i in range(n):
+            for p in range(P):
+                out[k + 1, i, p] = b[i, p]
+            for j in range(n):
+                a = A[i, j]
+                for p in range(P):
+                    out[k + 1, i, p] += a * out[k, j, p]
