@@ -26,7 +26,9 @@ from pathlib import Path
 import pytest
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
-NO_CHROMIUM = "needs a headless chromium (apt-get install chromium)"
+#: the skip reason, in the ``-ra`` summary of every run without a browser (pip cannot install it)
+NO_CHROMIUM = ("Debian's chromium is not installed (the served-page tests drive it; "
+               "it is not a pip package): apt-get install chromium")
 needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason=NO_CHROMIUM)
 
 

@@ -37,6 +37,8 @@ def run(n=N, *, checkpoint=None, a=None, **kw):
 
 
 def same(a, b) -> bool:
+    """Bit for bit: both are this machine's computation of the same seeded chunks (in another
+    process, batch or order, or read back from a checkpoint); never numbers from another machine."""
     return a.errors.keys() == b.errors.keys() and all(
         np.array_equal(a.errors[q], b.errors[q], equal_nan=True) for q in a.errors) \
         and a.info["updates"] == b.info["updates"]

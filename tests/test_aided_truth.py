@@ -181,7 +181,7 @@ BUDGET_ASSUMED = {"gyro": {"bias": "2 deg/h", "arw": "0.1 deg/sqrt(h)", "rrw": "
 BUDGET_ESTIMATE = ["gyro.bias", "accel.bias", "gyro.rrw"]
 
 
-def _budget_case(T, outage, times):
+def _budget_case(T, outage, times, dt_s=0.1):
     path = tr.load_path("flight").with_duration(T)
     baro = BaroLoop.at_path_start(path, 100.0)
     sensor = sensor_from_dict(BUDGET_SENSOR)
@@ -191,13 +191,13 @@ def _budget_case(T, outage, times):
                   "sigma_assumed": ["1.5 m", "1.5 m", "3 m"], "tau": "30 s", "rate": "1 Hz", "outages": [outage]},
                  {"type": "gnss_velocity", "sigma": "0.1 m/s", "sigma_assumed": "0.2 m/s", "rate": "1 Hz",
                   "outages": [outage]}], BUDGET_ESTIMATE, BUDGET_ASSUMED)
-    r = analyse_aided(path, sensor, a, times_s=times, dt_s=0.1, baro=baro)
+    r = analyse_aided(path, sensor, a, times_s=times, dt_s=dt_s, baro=baro)
     ms = [RefMeasurement("gnss_position", np.array([2.0, 2.0, 4.0]), np.array([1.5, 1.5, 3.0]),
                          periodic_times(1.0, T, [outage]), tau_s=30.0),
           RefMeasurement("gnss_velocity", np.full(3, 0.1), np.full(3, 0.2), periodic_times(1.0, T, [outage]))]
     labels, Pe, Pd = reference_aided(path, sensor, BUDGET_ASSUMED, BUDGET_ESTIMATE, ms, times_s=times,
-                                     dt_s=0.1, baro=baro)
-    free = analyse(path, sensor, times_s=times, dt_s=0.1, baro=baro)
+                                     dt_s=dt_s, baro=baro)
+    free = analyse(path, sensor, times_s=times, dt_s=dt_s, baro=baro)
     return r, labels, np.stack([Pe[t] for t in times]), np.stack([Pd[t] for t in times]), free
 
 
@@ -233,11 +233,20 @@ def _check_budget_case(r, labels, Pe, Pd, free, times):
 
 
 def test_budget_equals_joint_reference():
-    """60 s of the flight (take-off run and climb), model step 0.1 s, GNSS position
-    (Gauss-Markov truth error) and velocity (white) at 1 Hz, out in (30, 45]: the total
-    true covariance of the estimation error (all states) and the filter's own covariance
-    equal the joint reference's, right after an update (30, 46 s), between updates
-    (20.5 s), mid-outage (37.5 s) and at the end of it (45 s)."""
+    """52 s of the flight (the take-off run and the first 3 s of the climb), model step
+    0.25 s, GNSS position (Gauss-Markov truth error) and velocity (white) at 1 Hz, out in
+    (30, 45]: the total true covariance of the estimation error (all states) and the filter's
+    own covariance equal the joint reference's, right after an update (30, 46 s), between
+    updates (20.5 s), mid-outage (37.5 s) and at the end of it (45 s).  The lean default (the
+    reference's scipy Van Loan blocks cost most): the same case at 0.1 s to 60 s is
+    :func:`test_budget_equals_joint_reference_at_a_fine_step`."""
+    times = np.array([0.0, 10.0, 20.5, 30.0, 37.5, 45.0, 46.0, 52.0])
+    _check_budget_case(*_budget_case(52.0, [30.0, 45.0], times, dt_s=0.25), times)
+
+
+@pytest.mark.slow
+def test_budget_equals_joint_reference_at_a_fine_step():
+    """The same as the default test at model step 0.1 s, to 60 s (take-off run and climb)."""
     times = np.array([0.0, 10.0, 20.5, 30.0, 37.5, 45.0, 46.0, 60.0])
     _check_budget_case(*_budget_case(60.0, [30.0, 45.0], times), times)
 

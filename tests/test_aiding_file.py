@@ -175,7 +175,10 @@ def test_validate_aiding_names_an_unreachable_scheduler(tmp_path):
     assert r.returncode == 2 and "--scheduler: could not reach the Dask scheduler" in r.stderr, r.stderr
 
 
-def test_aided_campaign_on_dask_equals_local_processes():
+# lean by default: 30 runs (two chunks, of 25 and 5) to 100 s; the former 40 runs to 300 s is slow
+@pytest.mark.parametrize("times, runs", [([50.0, 100.0], 30),
+                                         pytest.param([100.0, 300.0], 40, marks=pytest.mark.slow)])
+def test_aided_campaign_on_dask_equals_local_processes(times, runs):
     """The same seed on a Dask cluster gives the same numbers as local processes (the
     chunks' seeds do not depend on where they run)."""
     from distributed import Client, LocalCluster
@@ -184,10 +187,13 @@ def test_aided_campaign_on_dask_equals_local_processes():
 
     aiding = load_aiding(EXAMPLES / "aiding-gnss-outage.toml")
     kw = dict(seed=5, rate_hz=25.0)
-    local = run_aided_campaign("flight", "nav-rlg", aiding, [100.0, 300.0], 40, workers=1, **kw)
+    local = run_aided_campaign("flight", "nav-rlg", aiding, times, runs, workers=1, **kw)
+    assert local.info["chunks"] == 2
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         with Client(cluster) as client:
-            on_dask = run_aided_campaign("flight", "nav-rlg", aiding, [100.0, 300.0], 40, scheduler=client, **kw)
+            on_dask = run_aided_campaign("flight", "nav-rlg", aiding, times, runs, scheduler=client, **kw)
+    # exact: the same code on the same machine computes the same seeded chunks, only in other
+    # processes (numbers from another machine would need a tolerance)
     for q, v in local.errors.items():
         np.testing.assert_array_equal(on_dask.errors[q], v)
 

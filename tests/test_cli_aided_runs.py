@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 ZUPT = """name = "zupt"
@@ -41,27 +42,37 @@ def _zupt(tmp_path, sigma="0.02 m/s", name="zupt.toml"):
     return str(p)
 
 
-def _validate(tmp_path, aiding, ck, runs="50"):
-    return _run("validate", "stationary", "--imu", "tactical-mems", "--runs", runs, "--times", "60,120",
-                "--rate-hz", "20", "--workers", "1", "--format", "json", "--aiding", aiding, "--checkpoint", ck)
+def _validate(capsys, aiding, ck, runs="50", times="60,120"):
+    """`covana validate --aiding --checkpoint` run here (covana.app.cli.main, as the command
+    does: the imports are paid once): (exit status, stdout, stderr)."""
+    from covana.app.cli import main
+
+    code = main(["validate", "stationary", "--imu", "tactical-mems", "--runs", runs, "--times", times,
+                 "--rate-hz", "20", "--workers", "1", "--format", "json", "--aiding", aiding, "--checkpoint", ck])
+    out, err = capsys.readouterr()
+    return subprocess.CompletedProcess("covana validate", code, out, err)
 
 
-def test_validate_aiding_resumes_from_its_checkpoint(tmp_path):
+# lean by default: 30 runs (chunks of 25 and 5) to 60 s; the former 50 runs to 120 s is slow
+@pytest.mark.parametrize("runs, times", [("30", "30,60"), pytest.param("50", "60,120", marks=pytest.mark.slow)])
+def test_validate_aiding_resumes_from_its_checkpoint(tmp_path, capsys, runs, times):
     aiding, ck = _zupt(tmp_path), str(tmp_path / "ck")
-    first = _validate(tmp_path, aiding, ck)
+    first = _validate(capsys, aiding, ck, runs, times)
     assert first.returncode in (0, 1), first.stderr
     chunks = sorted(Path(ck).glob("chunk-*.npz"))
-    assert len(chunks) == 2  # 50 runs in chunks of 25
+    assert len(chunks) == 2  # two chunks: of 25 runs, and the rest
     chunks[1].unlink()  # as if interrupted after the first chunk
-    again = _validate(tmp_path, aiding, ck)
+    again = _validate(capsys, aiding, ck, runs, times)
     assert again.returncode == first.returncode, again.stderr
     a, b = json.loads(first.stdout), json.loads(again.stdout)
     assert len(a) == len(b) > 0
-    for x, y in zip(a, b):  # the same numbers, whether run whole or resumed
+    # the same numbers, whether run whole or resumed: exact, as both are this machine's
+    # computation of the same seeded chunks (the resumed run reads chunk 0 back from its file)
+    for x, y in zip(a, b):
         assert x["quantity"] == y["quantity"] and x["sample_sigma"] == y["sample_sigma"]
     assert len(list(Path(ck).glob("chunk-*.npz"))) == 2
     # another filter (a ZUPT of another sigma) is not resumed from this folder
-    other = _validate(tmp_path, _zupt(tmp_path, "0.05 m/s", "other.toml"), ck)
+    other = _validate(capsys, _zupt(tmp_path, "0.05 m/s", "other.toml"), ck, runs, times)
     assert other.returncode == 2 and len(other.stderr.strip().splitlines()) == 1, other.stderr
     assert "--checkpoint:" in other.stderr and "zupt.sigma" in other.stderr, other.stderr
 

@@ -75,6 +75,9 @@ def test_batched_equals_one_by_one_and_unique_reduction():
     Fstack = Fs[[0, 1, 1, 2, 3, 0, 0]]
     d = van_loan(Fstack, 0.5, B=B, Qc=np.eye(6))
     assert d.n_expm == 2 * 4  # 4 unique steps, each one block for Qd and one for Gamma
+    # bit for bit, on this machine: a repeat is a copy of its step's one evaluation, and the
+    # batch does each step's arithmetic as a single step would (the design's promise; another
+    # machine's numbers are never compared here)
     for k, i in enumerate([0, 1, 1, 2, 3, 0, 0]):
         one = van_loan(Fs[i], 0.5, B=B, Qc=np.eye(6))
         assert np.array_equal(d.Phi[k], one.Phi[0])
@@ -215,7 +218,7 @@ def test_runs_and_repeats_mixed():
     d = van_loan(F, dt, B=B, Qc=Qc)
     distinct = {(p, t) for p, t in zip(pattern, dt)}
     assert d.n_expm == 2 * len(distinct)
-    for k in range(len(pattern)):
+    for k in range(len(pattern)):  # bit for bit on this machine, as in the test above
         one = van_loan(F[k], dt[k], B=B[k], Qc=Qc[k])
         assert np.array_equal(d.Phi[k], one.Phi[0])
         assert np.array_equal(d.Gamma[k], one.Gamma[0])

@@ -57,7 +57,7 @@ def test_library_keywords_are_named_as_options(tmp_path, monkeypatch, capsys, ar
     assert list(tmp_path.iterdir()) == []
 
 
-def test_study_keys_keep_their_names_and_solver_is_an_option(tmp_path, capsys):
+def test_study_keys_keep_their_names_and_solver_is_an_option(tmp_path, capsys, examples_dir):
     """In a study command `times_s` is the file's key (not --times); an unknown solver lists
     the installed ones under --solver."""
     import cvxpy as cp
@@ -67,7 +67,7 @@ def test_study_keys_keep_their_names_and_solver_is_an_option(tmp_path, capsys):
     assert _option_message(CovanaValueError("times_s: x"), "trade") == "times_s: x"
     assert _option_message(CovanaValueError("times_s: x"), "budget") == "--times: x"
     assert _option_message(CovanaValueError("dt_s (the default): x"), "budget") == "--dt-s (the default): x"
-    code, line = one_line_error(capsys, "allocate", "examples/study-allocate.toml", "--solver", "NOSUCH")
+    code, line = one_line_error(capsys, "allocate", examples_dir / "study-allocate.toml", "--solver", "NOSUCH")
     assert code == 2 and line.startswith("covana: error: --solver: unknown value 'NOSUCH'; valid choices: ")
     assert all(s in line for s in cp.installed_solvers())
 

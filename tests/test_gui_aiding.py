@@ -72,7 +72,13 @@ def _snapshot(at) -> dict:
 
 
 def test_gnss_outage_example_budget_is_the_librarys():
-    at = _aided_page()
+    # lean: the page opens on nav-rlg with the example aiding (one run of the page, not the
+    # default page first: choosing them in the sidebar is what the other tests here do)
+    at = AppTest.from_file(str(APP), default_timeout=180)
+    at.session_state["sensor"], at.session_state["aiding"] = "nav-rlg", GNSS_OUTAGE.name
+    at.run()
+    _no_trouble(at)
+    assert (at.selectbox(key="sensor").value, at.selectbox(key="aiding").value) == ("nav-rlg", GNSS_OUTAGE.name)
     path, sensor = scenario("flight"), load_sensor("nav-rlg")
     aiding = load_aiding(GNSS_OUTAGE)
     a = analyse_aided(path, sensor, aiding, times_s=TIMES, baro=BaroLoop.at_path_start(path, 100.0))

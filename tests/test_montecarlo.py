@@ -290,6 +290,8 @@ def test_nees_refuses_an_analysis_at_other_times():
 
 # -- reproducibility ---------------------------------------------------------------------------
 def _same(a, b):
+    """Bit for bit: both are this machine's computation of the same seeded chunks (in another
+    process, batch or order); never numbers from another machine."""
     return all(np.array_equal(a.errors[q], b.errors[q], equal_nan=True) for q in QUANTITIES)
 
 

@@ -31,6 +31,8 @@ MiB = 2.0**20
 
 
 def same(a, b) -> bool:
+    """Bit for bit: both are this machine's computation of the same seeded chunks (in another
+    process, batch or order, or read back from a checkpoint); never numbers from another machine."""
     return all(np.array_equal(a.errors[q], b.errors[q], equal_nan=True) for q in QUANTITIES)
 
 

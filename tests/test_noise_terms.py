@@ -17,8 +17,10 @@ Independent truths used here:
 
 :data:`PINNED` is a regression guard, not a truth: the flight sigmas of four catalogue sensors
 computed with the code BEFORE the new terms were added (one run of covana at commit 0ecc33a,
-``analyse(scenario("flight"), load_sensor(name), times_s=[150, 600]).sigma()``); the new terms
-must leave every existing sensor bit-identical.
+``analyse(scenario("flight"), load_sensor(name), times_s=[150, 600]).sigma()``, on another
+machine); the new terms must leave every existing sensor's numbers as they were, to 1e-12
+relative (:data:`PINNED_RTOL`): not bit for bit, since the last bits depend on the numpy, BLAS
+and CPU of the machine (7.8e-16 relative seen on a fresh one).
 """
 
 import dataclasses
@@ -53,6 +55,9 @@ PINNED = {
     'nav-rlg': [[150.0, 6.231853533890089, 6.259892429492799, 1.369423493844382, 0.08039296969523536, 0.08092451311858997, 0.04482307523582957, 1.5413303800202196, 1.5424146822601772, 1.544911753349551, 1.5413303800202196, 1.5424146822601772, 1.544911753349551, 8.833020530751622, 7.353947762159015], [600.0, 78.23694738241714, 77.6153038018982, 0.3098359706198099, 0.24057709743810318, 0.23853766489154307, 0.008313983641773683, 7.7069648235978585, 7.817877031217763, 6.729175272208672, 7.817877031217765, 7.706964823597857, 6.729175272208672, 110.20506031929779, 91.75074553107018]],
     'tactical-mems': [[150.0, 183.43904906262867, 208.1201452005262, 27.438642563882688, 3.1062578591301664, 3.503161783956094, 0.9093869686689637, 814.0566270021388, 753.7246166923095, 1657.5829434566592, 814.0566270021388, 753.7246166923095, 1657.5829434566592, 277.42364635929937, 230.3729656444413], [600.0, 7716.590941829359, 8003.301707174532, 23.284827285212096, 33.61700206769936, 34.59755657782459, 0.7750367955543597, 2010.6112960664998, 1975.041015338469, 6667.83468450465, 1975.041015338469, 2010.6112960664998, 6667.83468450465, 11117.49135280013, 9253.781259331761]],
 }
+#: the new terms kept the numbers; the pinned ones came from another machine, whose numpy, BLAS
+#: and CPU round the last bits differently (7.8e-16 relative seen), so not bit for bit
+PINNED_RTOL = 1e-12
 COLUMNS = ['time_s', 'pos_n_m', 'pos_e_m', 'pos_d_m', 'vel_n_mps', 'vel_e_mps', 'vel_d_mps', 'phi_n_arcsec', 'phi_e_arcsec', 'phi_d_arcsec', 'roll_arcsec', 'pitch_arcsec', 'heading_arcsec', 'horiz_m', 'cep50_m']
 
 
@@ -97,11 +102,11 @@ OLD_CATALOGUE = {"tactical-mems": OLD_TACTICAL_MEMS, "nav-rlg": OLD_NAV_RLG}
 
 
 @pytest.mark.parametrize("name", sorted(PINNED))
-def test_existing_sensors_bit_identical(name):
+def test_existing_sensors_keep_their_numbers(name):
     sensor = sensor_from_dict(OLD_CATALOGUE[name]) if name in OLD_CATALOGUE else load_sensor(name)
     s = analyse(scenario("flight"), sensor, times_s=[150.0, 600.0]).sigma()
     assert list(s.columns) == COLUMNS
-    np.testing.assert_array_equal(np.asarray(s, dtype=float), np.array(PINNED[name]))
+    np.testing.assert_allclose(np.asarray(s, dtype=float), np.array(PINNED[name]), rtol=PINNED_RTOL, atol=0)
 
 
 def test_keys_units_and_sources():

@@ -224,6 +224,85 @@ def test_trade_plot_marks_sample_times_without_lines(answered):
 # ---------------------------------------------------------------------------
 # a clean checkout: the paper's report regenerates byte-identically
 # ---------------------------------------------------------------------------
+_PNG_URI = re.compile(r"data:image/png;base64,([A-Za-z0-9+/=]+)")
+
+
+def _png_texts(data: bytes) -> list:
+    """The tEXt chunks of a PNG (matplotlib writes its version in one, "Software")."""
+    import struct
+
+    out, i = [], 8
+    while i + 8 <= len(data):
+        n, kind = struct.unpack(">I4s", data[i:i + 8])
+        if kind == b"tEXt":
+            out.append(data[i + 8:i + 8 + n])
+        i += 12 + n
+    return out
+
+
+def _same_figure(new: bytes, old: bytes) -> bool:
+    """Byte for byte when the same matplotlib wrote both; a newcomer's pip may bring another
+    one, whose version is written in the PNG and whose anti-aliasing and text rendering differ
+    at edges: then the same size and at most 1 % of the pixels off by more than a quarter of
+    full scale (a moved curve, axis or label changes far more)."""
+    if new == old:
+        return True
+    if _png_texts(new) == _png_texts(old):
+        return False
+    import io
+
+    from matplotlib.image import imread
+
+    a, b = imread(io.BytesIO(new)), imread(io.BytesIO(old))
+    return a.shape == b.shape and float(np.mean(np.abs(a - b).max(axis=-1) > 0.25)) <= 0.01
+
+
+def _same_report_file(new: bytes, old: bytes, name: str) -> bool:
+    """A regenerated report file against the committed one: text exactly (its numbers are
+    printed to 4 significant digits), figures (PNG files, and those embedded in index.html)
+    as :func:`_same_figure`."""
+    import base64
+
+    if name.endswith(".png"):
+        return _same_figure(new, old)
+    if name.endswith(".html"):
+        new_t, old_t = new.decode("utf-8"), old.decode("utf-8")
+        new_png, old_png = _PNG_URI.findall(new_t), _PNG_URI.findall(old_t)
+        return (_PNG_URI.sub("PNG", new_t) == _PNG_URI.sub("PNG", old_t) and len(new_png) == len(old_png)
+                and all(_same_figure(base64.b64decode(x), base64.b64decode(y)) for x, y in zip(new_png, old_png)))
+    return new == old
+
+
+def test_a_figure_of_another_matplotlib_is_the_same_figure():
+    """The comparison of the report's figures: another matplotlib version (written in the
+    PNG) with the same picture passes; the same version with other bytes, or another picture,
+    fails."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    def png(y, software):
+        fig, ax = plt.subplots(figsize=(4, 3))
+        ax.plot([0, 1, 2], y)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=80, metadata={"Software": software})
+        plt.close(fig)
+        return buf.getvalue()
+
+    here = png([0, 1, 0], "Matplotlib version1.0")
+    assert _same_figure(here, png([0, 1, 0], "Matplotlib version1.0"))
+    assert _same_figure(png([0, 1, 0], "Matplotlib version9.9"), here)
+    assert not _same_figure(png([0, 1, 1e-3], "Matplotlib version1.0"), here)  # same version: exact
+    assert not _same_figure(png([1, 0, 1], "Matplotlib version9.9"), here)  # another curve
+    html = '<p>1.234</p><img src="data:image/png;base64,{}">'
+    import base64
+
+    page = html.format(base64.b64encode(here).decode()).encode()
+    other = html.format(base64.b64encode(png([0, 1, 0], "Matplotlib version9.9")).decode()).encode()
+    assert _same_report_file(other, page, "index.html")
+    assert not _same_report_file(other.replace(b"1.234", b"1.235"), page, "index.html")
+
+
 def test_paper_report_rerun_leaves_the_committed_files_unchanged(tmp_path):
     from covana.report.paper import RUNTIME_FILE, paper_report
 
@@ -234,7 +313,8 @@ def test_paper_report_rerun_leaves_the_committed_files_unchanged(tmp_path):
     out = paper_report(tmp_path / "paper", progress=False)
     written = sorted(p.name for p in out.iterdir())
     assert sorted(files + [RUNTIME_FILE]) == written  # nothing else, nothing missing
-    changed = [f for f in files if (out / f).read_bytes() != (ROOT / "reports" / "paper" / f).read_bytes()]
+    changed = [f for f in files
+               if not _same_report_file((out / f).read_bytes(), (ROOT / "reports" / "paper" / f).read_bytes(), f)]
     assert changed == []
     assert "| step | seconds |" in (out / RUNTIME_FILE).read_text(encoding="utf-8")
     assert "seconds" not in _table((out / "index.html").read_text(encoding="utf-8"), "table-runtime")[0]
