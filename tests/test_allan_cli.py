@@ -219,17 +219,18 @@ def test_fit_table_fits_the_terminal_and_shows_no_none(tmp_path, monkeypatch, ca
     assert "up to" in out and "not resolved" in out  # the white-only log's rrw: its bound and why
 
 
-def test_simulated_log_fits_back_to_the_sensor(tmp_path, capsys):
-    """covana allan tactical-mems --simulate-log (10800 s; 10 Hz here to keep the test lean, the
-    README's command takes 100 Hz): fitting it gives back the sensor file's ARW, bias
+@pytest.mark.parametrize("rate", [pytest.param("10", id="10Hz"), pytest.param("100", id="100Hz", marks=pytest.mark.slow)])
+def test_simulated_log_fits_back_to_the_sensor(tmp_path, capsys, rate):
+    """covana allan tactical-mems --simulate-log (10800 s; 10 Hz by default to keep the test lean,
+    the README's 100 Hz under -m slow): fitting it gives back the sensor file's ARW, bias
     instability and RRW within the fit's 95 % intervals (an unresolved RRW: its upper bound at
     least the truth), per axis and sensor type."""
     log, out = tmp_path / "log.csv", tmp_path / "fitted.toml"
     assert main(["allan", "tactical-mems", "--simulate-log", str(log), "--duration-s", "10800",
-                 "--rate-hz", "10", "--seed", "1"]) == 0
+                 "--rate-hz", rate, "--seed", "1"]) == 0
     assert f"wrote {log}" in capsys.readouterr().out
     df = pd.read_csv(log)
-    assert len(df) == 108_000 and list(df.columns)[:2] == ["time_s", "dtheta_x_rad"]
+    assert len(df) == 10800 * int(rate) and list(df.columns)[:2] == ["time_s", "dtheta_x_rad"]
     assert main(["allan", "--fit", str(log), "--out", str(out), "--format", "json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     # the datasheet of covana/data/sensor-tactical-mems.toml, in the fit's units
@@ -244,5 +245,5 @@ def test_simulated_log_fits_back_to_the_sensor(tmp_path, capsys):
     # the same seed writes the same log
     again = tmp_path / "again.csv"
     assert main(["allan", "tactical-mems", "--simulate-log", str(again), "--duration-s", "10800",
-                 "--rate-hz", "10", "--seed", "1"]) == 0
+                 "--rate-hz", rate, "--seed", "1"]) == 0
     assert again.read_bytes() == log.read_bytes()

@@ -41,10 +41,12 @@ RATE_MAX_HZ = 1e6
 TAU_MAX_S = 1e12
 #: Longest --duration-s of a simulated log (30 days).
 DURATION_MAX_S = 30 * 86400.0
-#: Memory of a simulated log per sample: the six increments, the CSV frame and its text.
+#: Memory of a simulated log per sample: the six increments, the CSV frame and its text
+#: (measured: 100 bytes per sample, 422 MB peak for 1.08e6 samples against 323 MB for 1.08e5).
 _LOG_BYTES_PER_SAMPLE = 400.0
-#: Work per sample (s): the noise sampling and the CSV text (measured about 4 us on 2 cores).
-_LOG_SECONDS_PER_SAMPLE = 1e-5
+#: Work per sample (s): the noise sampling and the CSV text (measured: 13 us, 13.7 s of CPU
+#: for the 1.08e6 samples of tactical-mems at 100 Hz over 10 800 s, on 2 loaded cores).
+_LOG_SECONDS_PER_SAMPLE = 1.5e-5
 
 
 def register(sub) -> None:
