@@ -260,3 +260,51 @@ def test_the_served_page_with_aiding_renders(tmp_path):
     text = state["text"]
     assert "Aided by gnss-1hz-outage" in text and "The filter does not model" in text
     assert state["images"] > 0 and shot.stat().st_size > 10_000
+
+
+# -------------------------------------------------------------------------------------------------
+# the outage labels of the aided history figure (issue 17 item 2)
+
+_SHARED_OUTAGE = {
+    "name": "shared-outage",
+    "measurement": [
+        {"type": "gnss_position", "sigma": ["2 m", "2 m", "4 m"], "rate": "1 Hz", "outages": [[300, 360]]},
+        {"type": "gnss_velocity", "sigma": "0.05 m/s", "rate": "1 Hz", "outages": [[300, 360]]},
+        {"type": "heading", "sigma": "0.2 deg", "rate": "1 Hz", "outages": [[330, 420]]},  # overlaps the other
+    ],
+    "filter": {"estimate": ["gyro.bias", "accel.bias"]},
+}
+
+
+def test_outage_labels_of_aids_sharing_an_outage_do_not_overlap(tmp_path):
+    """Two aids with one outage get one label naming both; a third aid's outage overlapping it
+    gets its own label, stacked: no two label boxes overlap on the saved figure (their extents
+    from matplotlib's renderer after the figure's layout).  Before: one label an aid, all at the
+    same height, the first two drawn over each other."""
+    import itertools
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from covana.aided.aiding import aiding_from_dict
+    from covana.app.gui_views import PYPLOT_SAVEFIG
+    from covana.report.aided_figures import fig_aided_history
+
+    path = scenario("flight")
+    aiding = aiding_from_dict(_SHARED_OUTAGE, source="test")
+    times = np.unique(np.r_[np.linspace(0.0, 600.0, 61), 300.0, 330.0, 360.0, 420.0])
+    a = analyse_aided(path, load_sensor("nav-rlg"), aiding, times_s=times, baro=BaroLoop.at_path_start(path, 100.0))
+    fig = fig_aided_history({"nav-rlg": a}, title="t")
+    out = tmp_path / "shared-outage.png"
+    fig.savefig(out, **PYPLOT_SAVEFIG)  # as the page shows it
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    canvas.draw()  # the layout done, the labels where they end up
+    renderer = canvas.get_renderer()
+    labels = [t for t in fig.axes[0].texts if t.get_text().endswith("outage")]
+    boxes = [t.get_window_extent(renderer) for t in labels]
+    assert len(labels) >= 2
+    for i, j in itertools.combinations(range(len(labels)), 2):
+        assert not boxes[i].overlaps(boxes[j]), (labels[i].get_text(), labels[j].get_text())
+    assert sorted(t.get_text() for t in labels) == ["gnss_position and gnss_velocity outage", "heading outage"]
+    top = fig.axes[0].get_window_extent(renderer)
+    assert all(b.y0 >= top.y1 for b in boxes)  # above the axes, none over the curves
+    assert fig._suptitle.get_window_extent(renderer).y0 >= max(b.y1 for b in boxes)  # nor over the title

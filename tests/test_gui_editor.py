@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from gui_browser import app_page, needs_chromium, no_trouble
 
-from covana.app.gui_editor import box_key, edited_model, editable_terms, sensor_text
+from covana.app.gui_editor import box_key, edited_model, editable_terms, sensor_tag, sensor_text, widget_key
 from covana.lincov.budget import budget, budget_table
 from covana.lincov.propagate import analyse
 from covana.nav.strapdown import BaroLoop
@@ -34,6 +34,11 @@ def _library_budget(sensor):
     path = scenario("flight")
     a = analyse(path, sensor, times_s=TIMES, baro=BaroLoop.at_path_start(path, 100.0))
     return budget_table(budget(a), 600.0), a.sigma().iloc[-1]
+
+
+def _box(sensor, path, comp):
+    """The page's widget key of a box of a catalogue sensor (keyed by the sensor: issue 17)."""
+    return widget_key(sensor_tag(load_sensor(sensor)), box_key(path, None, comp))
 
 
 def _metric(at, label_start):
@@ -75,7 +80,7 @@ def test_edited_gyro_bias_x_gives_the_librarys_budget(tmp_path):
     at = _page()
     _no_trouble(at)
     before = _metric(at, "horizontal DRMS (m) at 600 s")
-    at.number_input(key="edit-gyro-bias-x").set_value(30.0).run()
+    at.number_input(key=_box("dtg-t100", "gyro.bias", "x")).set_value(30.0).run()
     _no_trouble(at)
     edited = load_sensor("dtg-t100").with_term("gyro.bias", [30.0, 25.0, 25.0])
     expected, sig = _library_budget(edited)
@@ -102,7 +107,7 @@ def test_edited_gyro_bias_x_gives_the_librarys_budget(tmp_path):
 @pytest.mark.slow  # a long page run: the default run keeps a faster test of the same path
 def test_an_absent_stochastic_term_can_be_added():
     at = _page()
-    at.number_input(key="edit-gyro-arw-z").set_value(0.05).run()
+    at.number_input(key=_box("dtg-t100", "gyro.arw", "z")).set_value(0.05).run()
     _no_trouble(at)
     expected, _ = _library_budget(load_sensor("dtg-t100").with_term("gyro.arw", [0.0, 0.0, 0.05]))
     shown = at.tabs[0].dataframe[0].value
@@ -112,14 +117,14 @@ def test_an_absent_stochastic_term_can_be_added():
 
 def test_a_bad_value_is_one_red_line_and_a_new_sensor_resets_the_boxes():
     at = _page()
-    at.number_input(key="edit-gyro-bias-x").set_value(1e9).run()
+    at.number_input(key=_box("dtg-t100", "gyro.bias", "x")).set_value(1e9).run()
     assert not at.exception
     (err,) = [e.value for e in at.error]
     assert "gyro.bias" in err and "deg/h" in err and "valid range" in err
     at.selectbox(key="sensor").set_value("fog-910").run()
     _no_trouble(at)
     fog = load_sensor("fog-910")
-    assert at.number_input(key="edit-gyro-bias-x").value == pytest.approx(
+    assert at.number_input(key=_box("fog-910", "gyro.bias", "x")).value == pytest.approx(
         float(fog.gyro.bias[0]) / (np.pi / 180 / 3600), rel=1e-12)
     expected, _ = _library_budget(fog)
     shown = at.tabs[0].dataframe[0].value
@@ -194,7 +199,7 @@ def test_the_served_page_edits_a_sensor_in_a_browser(tmp_path):
     port = free_port()
     shot = tmp_path / "edited-budget.png"
     with served(port), chromium_page(f"http://127.0.0.1:{port}/", tmp_path / "profile") as ws_url:
-        before, after = asyncio.run(_edit_in_browser(ws_url, "edit-gyro-bias-x", "30", shot, 180))
+        before, after = asyncio.run(_edit_in_browser(ws_url, _box("dtg-t100", "gyro.bias", "x"), "30", shot, 180))
     label = "horizontal DRMS (m) at 600 s"
     _, sig0 = _library_budget(load_sensor("dtg-t100"))
     _, sig1 = _library_budget(load_sensor("dtg-t100").with_term("gyro.bias", [30.0, 25.0, 25.0]))

@@ -11,9 +11,13 @@ which starts Streamlit on this module's page, `covana/gui_app.py`.
 
 The sensor can be edited term by term and axis by axis in its datasheet units (the
 paper's Fig. 11; `covana.app.gui_editor`): the page then analyses the edited sensor and
-offers it for download as a sensor file.  Two sensors' error terms are shown side by side
-on shared scales (Fig. 12), and the trajectory's flight with an attitude and heading
-indicator at a chosen instant (`covana.app.gui_views`).  Every table shows its numbers
+offers it for download as a sensor file.  Its boxes are keyed by the sensor they edit, so a
+box never carries one sensor's value to another, and the caption says "(edited)" only when
+the edited sensor differs from its file; a value the sensor may not hold is refused at the
+top of the page, with no numbers shown until it is changed.  Two sensors' error terms are
+shown side by side on shared scales (Fig. 12; with an aiding, both sensors aided), and the
+trajectory's flight with an attitude and heading indicator at a chosen instant
+(`covana.app.gui_views`).  Every table shows its numbers
 as the headline metrics do (:func:`format_value`).
 
 The page is built by :func:`render`; the work behind it by plain functions
@@ -490,8 +494,14 @@ def render(st):
         ["Budget", "Sigma history", "Sensor trade", "Eigen-periods", "Response", "Sensor editor",
          "Two sensors", "Flight"])
     with tab_edit:
-        edited = editor(st, model, names[sensor])
-    if edited is not None and edited is not model:  # the edited sensor, analysed from its own file
+        try:
+            edited = editor(st, model, names[sensor])
+        except CovanaError as exc:  # refused at the top, and no numbers: none would be this sensor's
+            with top:
+                st.error(f"sensor editor: {exc}; nothing is analysed until the value is changed "
+                         "(the Sensor editor tab)")
+            return
+    if edited is not model:  # the edited sensor (a real difference from its file), analysed from its own file
         base, sensor, model = sensor, edited_file(edited), edited
         names[sensor] = f"{names[base]} (edited)"
         with tab_edit:
@@ -606,7 +616,7 @@ def render(st):
         st.dataframe(formatted(resp), width="stretch", hide_index=True)
 
     with tab_two:
-        two_sensors_panel(st, case, sensor, names, cached_history_analysis, aided)
+        two_sensors_panel(st, case, sensor, names, cached_aided_history if aided else cached_history_analysis, aided)
 
     with tab_flight:
         flight_panel(st, path, scenario, names[scenario])

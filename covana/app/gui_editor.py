@@ -4,7 +4,8 @@ datasheet unit (the paper's Fig. 11), and the edited sensor as a sensor file.
 :func:`editable_terms` lists the boxes of a sensor (pure, testable), :func:`edited_model`
 applies the boxes' values through `covana.sensors.model.SensorModel.with_term` (so every
 value is checked as a sensor file's would be: the key, the unit, the valid range), and
-:func:`editor` draws them on the page.  The edited sensor is kept in a file named by its
+:func:`editor` draws them on the page, each widget keyed by the sensor it edits
+(:func:`widget_key`).  The edited sensor is kept in a file named by its
 content (:func:`edited_file`) that the page analyses like any sensor file, and offered
 for download as the TOML text of `covana.studies.allocate.sensor_toml` (which ``--imu``
 loads back to the same model).
@@ -26,7 +27,6 @@ from pathlib import Path
 
 import numpy as np
 
-from covana.errors import CovanaError
 from covana.sensors.terms import NOISE_UNITS, STOCHASTIC_UNITS, TERM_KINDS, TERM_UNITS
 from covana.units import si_factor
 
@@ -178,23 +178,49 @@ def edited_file(model) -> str:
     return str(target)
 
 
-def _reset(st):
-    for k in [k for k in st.session_state if str(k).startswith(PREFIX)]:
-        del st.session_state[k]
+def sensor_tag(model) -> str:
+    """A short digest of ``model``'s sensor file text (:func:`sensor_text`): the editor's widgets
+    of one sensor carry it in their keys (:func:`widget_key`), so a widget of one sensor never
+    passes its value to another's.  Stable across processes and reruns (not ``hash``)."""
+    return hashlib.sha256(sensor_text(model).encode()).hexdigest()[:12]
 
 
-def editor(st, model, base: str):
-    """Draw the edit boxes of ``model`` (the sidebar's sensor ``base``: a new base resets
-    them) and return the edited model (``model`` itself while nothing is changed), or None
-    after showing the error of a value the sensor may not hold."""
-    stamp = (base, hash(model))
-    if st.session_state.get("editor_base") != stamp:
-        _reset(st)
-        st.session_state["editor_base"] = stamp
+def widget_key(tag: str, key: str) -> str:
+    """The page's widget key of the box ``key`` (:func:`box_key`) for the sensor ``tag``
+    (:func:`sensor_tag`): ``edit-<tag>-gyro-bias-x``.
+
+    Streamlit identifies a keyed number box by its key alone and the browser keeps the value
+    it last showed under that identity: with one key for every sensor, a sensor picked
+    after another kept the other's values in the browser, which sent them back on the next
+    rerun (issue 17: tactical-mems analysed with dtg-t100's terms, captioned "edited")."""
+    return f"{PREFIX}{tag}-{key[len(PREFIX):]}"
+
+
+def is_edited(edited, model) -> bool:
+    """True when ``edited`` holds another value than ``model`` (the sensor's own file) in any
+    field; the name aside."""
+    return not (edited is model or edited.replace(name=model.name) == model)
+
+
+def _reset(st, boxes):
+    """Put every box back to its start value through the session state, which Streamlit also
+    sends to the browser (deleting the state would leave the browser showing, and later sending
+    back, the edited value)."""
+    for key, value in boxes:
+        st.session_state[key] = value
+
+
+def editor(st, model, base: str | None = None):
+    """Draw the edit boxes of ``model`` (the sidebar's sensor ``base``), their widgets keyed by
+    the sensor (:func:`widget_key`), and return the edited model (``model`` itself while no
+    value differs from the sensor's own).  A value the sensor may not hold raises covana's
+    error after every box is drawn (the page shows it at its top and no numbers)."""
+    tag = sensor_tag(model)
     st.write(f"Every error term of **{model.name}** per axis in its datasheet unit; a change is analysed at "
              "once (budget, histories, trade). Download the edited sensor for `--imu`.")
-    st.button("reset to the sensor's own values", key="editor_reset", on_click=_reset, args=(st,))
     terms = editable_terms(model)
+    boxes = [(widget_key(tag, b.key), b.value) for t in terms for b in t.boxes]
+    st.button("reset to the sensor's own values", key=f"editor_reset-{tag}", on_click=_reset, args=(st, boxes))
     values = {}
     for section, heading in GROUPS:
         with st.expander(heading, expanded=section == "gyro"):
@@ -203,14 +229,10 @@ def editor(st, model, base: str):
                 title = term.path.split(".", 1)[1] + (f" {term.part}" if term.part else "")
                 cols[0].markdown(f"**{title}**  \n{term.unit}" + (f"  \n*{term.note}*" if term.note else ""))
                 for col, box in zip(cols[1:], term.boxes):
-                    values[box.key] = col.number_input(box.label, value=box.value, key=box.key, format="%g",
-                                                       step=_step(box.value))
-    try:
-        edited = edited_model(model, values)
-    except CovanaError as exc:
-        st.error(str(exc))
-        return None
-    return edited
+                    values[box.key] = col.number_input(box.label, value=box.value, key=widget_key(tag, box.key),
+                                                       format="%g", step=_step(box.value))
+    edited = edited_model(model, values)
+    return edited if is_edited(edited, model) else model
 
 
 def _step(v: float) -> float:
@@ -219,4 +241,5 @@ def _step(v: float) -> float:
     return 1.0 if v == 0 else float(10.0 ** (np.floor(np.log10(v)) - 1))
 
 
-__all__ = ["Box", "Term", "box_key", "edited_file", "edited_model", "editable_terms", "editor", "sensor_text"]
+__all__ = ["Box", "Term", "box_key", "edited_file", "edited_model", "editable_terms", "editor", "is_edited",
+           "sensor_tag", "sensor_text", "widget_key"]

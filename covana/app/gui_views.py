@@ -213,8 +213,10 @@ def show_figure(st, make, key) -> None:
 
 def two_sensors_panel(st, case, sensor, names, run, aided):
     """The page's sensor and another side by side: each error source's 1-sigma over time, one
-    scale a quantity (the paper's Fig. 12); ``run`` is the page's cached `history_analysis`."""
-    from covana.app.gui import with_sensor
+    scale a quantity (the paper's Fig. 12); ``run`` is the page's cached `history_analysis`,
+    or with an aiding (``aided``) its cached `aided_history`: both sensors with the case's
+    aiding and filter, each source's true 1-sigma of the filter's estimation error."""
+    from covana.app.gui import case_aiding, with_sensor
     from covana.lincov.budget import BUDGET_QUANTITIES
     from covana.sensors.catalogue import CATALOGUE
 
@@ -222,11 +224,12 @@ def two_sensors_panel(st, case, sensor, names, run, aided):
     default = next((s for s in ("fog-910", "dtg-t100") if s in others), others[0])
     c1, c2, c3 = st.columns([1, 2, 0.6])
     other = c1.selectbox("beside", others, index=others.index(default), key="two_sensor",
-                         help="a catalogue sensor, on the same trajectory, times step and baro loop")
+                         help="a catalogue sensor, on the same trajectory, model step, baro loop and aiding")
     qs = c2.multiselect("quantities", list(BUDGET_QUANTITIES), default=list(TWO_DEFAULT), key="two_quantities")
     log = c3.checkbox("log scale", value=True, key="two_log", help="the small terms beside the dominant one")
     if aided:
-        st.caption("free inertial (the aided filter's terms are in the Budget tab)")
+        st.caption(f"both aided by {case_aiding(case).name}: each source's true 1-sigma of the filter's "
+                   "estimation error (the Budget tab's rows)")
     if not qs:
         return
     try:

@@ -48,11 +48,9 @@ def fig_aided_history(analyses: dict, *, title: str):
     colors = [f"C{i}" for i in range(10)]
     first = next(iter(analyses.values()))
     outages = _outages(first.aiding)
-    for label, a, b in outages:
+    for _, a, b in outages:
         for ax in axs:
             ax.axvspan(a, b, color="0.9", zorder=0)
-        axs[0].text(0.5 * (a + b), 1.0, f"{label} outage", transform=axs[0].get_xaxis_transform(),
-                    ha="center", va="bottom", fontsize=8, color="0.35")
     t_end = float(first.time_s[-1])
     z1 = outages[0][1] + 2.0 if outages else min(t_end, 0.5 * t_end + 5.0)
     z0 = max(0.0, z1 - 10.0)
@@ -92,7 +90,58 @@ def fig_aided_history(analyses: dict, *, title: str):
         axd[f"legend{i}"].axis("off")
     axd["legend1"].legend(handles=handles, fontsize=8, loc="upper left", frameon=False)
     fig.suptitle(title)
+    labels = [axs[0].annotate(f"{' and '.join(names)} outage", (0.5 * (a + b), 1.0),
+                              xycoords=axs[0].get_xaxis_transform(), xytext=(0, _LABEL_PAD_PT),
+                              textcoords="offset points", ha="center", va="bottom", fontsize=8, color="0.35")
+              for a, b, names in _outage_spans(outages)]
+    _stack_labels(fig, labels)
     return fig
+
+
+#: The outage labels' gap above the axes and between their rows (points).
+_LABEL_PAD_PT, _LABEL_ROW_PT = 2.0, 11.0
+
+
+def _outage_spans(outages):
+    """(a, b, labels) of each distinct outage span of ``outages`` ((label, a, b) rows), in
+    time order: the aids that share an outage named in one label, not in labels drawn over
+    each other."""
+    spans = {}
+    for label, a, b in outages:
+        names = spans.setdefault((float(a), float(b)), [])
+        if label not in names:
+            names.append(label)
+    return [(a, b, names) for (a, b), names in sorted(spans.items())]
+
+
+def _stack_labels(fig, labels, gap_px: float = 4.0) -> None:
+    """Put each outage label (annotations above the top axes) in the lowest row where it clears
+    the labels already there by ``gap_px``, their extents measured on the laid-out figure
+    (overlapping or nearby outages get stacked labels); repeated until the rows hold, as a
+    taller label area can move the axes."""
+    if len(labels) < 2:
+        return
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = (fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)).get_renderer()
+    rows = None
+    for _ in range(4):
+        fig.draw_without_rendering()
+        boxes = [t.get_window_extent(renderer) for t in labels]
+        new, placed = [], []  # placed: per row, the (x0, x1) of its labels
+        for i in sorted(range(len(labels)), key=lambda i: boxes[i].x0):
+            x0, x1 = boxes[i].x0 - gap_px, boxes[i].x1 + gap_px
+            r = next((r for r, row in enumerate(placed) if all(x1 <= u0 or x0 >= u1 for u0, u1 in row)), len(placed))
+            if r == len(placed):
+                placed.append([])
+            placed[r].append((x0, x1))
+            new.append((i, r))
+        new = dict(new)
+        if new == rows:
+            return
+        rows = new
+        for i, t in enumerate(labels):
+            t.xyann = (0, _LABEL_PAD_PT + _LABEL_ROW_PT * rows[i])
 
 
 def outage_table(analyses: dict):
