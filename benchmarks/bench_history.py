@@ -15,9 +15,10 @@ sensor and random walks) and ``paper-stationary`` (a gyro bias only), best of N:
   process's peak resident memory after each case (ru_maxrss; each case runs in a fresh
   process unless --one-process).
 
-``--before`` forces the general step loop (the path before issue 17, which walks the
-outputs in Python), for the analysis and sigma only: the CEP before the change (60
-bisection passes of a 128-node rule) is not kept in the code.
+``--before`` also times the general step loop (the path before issue 17, which walks
+the outputs in Python; forced in that process, the command included): the CEP before
+the change (60 bisection passes of a 128-node rule) is not kept in the code, so its
+sigma row holds today's CEP.
 
 Run: python benchmarks/bench_history.py [--repeat N] [--before] [--imu NAME ...]
 """
@@ -61,6 +62,7 @@ def scenario_file(folder: Path) -> Path:
 def run_case(imu: str, repeat: int, before: bool) -> None:
     import covana.lincov.propagate as prop
     from covana.app.cli import main
+    from covana.io import csv_text, write_text_atomic
     from covana.lincov.stats import cep
     from covana.nav.strapdown import BaroLoop
     from covana.nav.trajectory import load_path
@@ -81,23 +83,21 @@ def run_case(imu: str, repeat: int, before: bool) -> None:
         wc, cc, _ = timed(lambda: cep(Y, 0.5), repeat)
         out = Path(tmp) / "history.csv"
         wv, cv, _ = timed(lambda: df.to_csv(out, index=False, float_format="%.17g"), repeat)
+        wt, ct, _ = timed(lambda: write_text_atomic(out, csv_text(df, "%.17g")), repeat)
         argv = ["propagate", str(toml), "--imu", imu, "--every-s", f"{EVERY_S:g}", "--out", str(out)]
-        if before:
-            wp = cp = float("nan")
-        else:
-            with open(os.devnull, "w") as null:
-                stdout, sys.stdout = sys.stdout, null
-                try:
-                    wp, cp, code = timed(lambda: main(argv), repeat)
-                finally:
-                    sys.stdout = stdout
-            assert code == 0
+        with open(os.devnull, "w") as null:
+            stdout, sys.stdout = sys.stdout, null
+            try:
+                wp, cp, code = timed(lambda: main(argv), repeat)
+            finally:
+                sys.stdout = stdout
+        assert code == 0
     label = f"{imu}{' (before)' if before else ''}"
     print(f"{label:<28} {len(times)} outputs, {a.info['n_steps']} steps"
           f"{', rest history path' if 'rest_history' in a.info else ', general loop'}")
     for name, w, c in (("analyse", wa, ca), ("sigma (with CEP50)", ws, cs), ("  cep alone", wc, cc),
-                       ("analyse + sigma", wa + ws, ca + cs), ("CSV write (%.17g)", wv, cv),
-                       ("propagate command", wp, cp)):
+                       ("analyse + sigma", wa + ws, ca + cs), ("CSV, pandas to_csv", wv, cv),
+                       ("CSV, io.csv_text", wt, ct), ("propagate command", wp, cp)):
         print(f"  {name:<24} wall {w:8.3f} s   cpu {c:8.3f} s")
     print(f"  peak resident memory     {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20:.2f} GiB")
 
@@ -105,7 +105,7 @@ def run_case(imu: str, repeat: int, before: bool) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--before", action="store_true", help="also time the general loop (slow: ~1 min a case)")
+    ap.add_argument("--before", action="store_true", help="also time the general loop (slow: minutes a case)")
     ap.add_argument("--imu", nargs="+", default=["nav-rlg", "paper-stationary"])
     ap.add_argument("--one-process", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--case", nargs=2, metavar=("IMU", "BEFORE"), help=argparse.SUPPRESS)

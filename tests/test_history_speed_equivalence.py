@@ -7,10 +7,12 @@ noise sources without forming each, and each source's covariance only on demand.
 on 2 days every 10 min (289 outputs) of nav-rlg (61 parameters; white, flicker as
 Gauss-Markov terms and random-walk sources):
 
-* against the general step loop (the path before issue 17), to 1e-10 relative: the two
-  compose the same exact step maps in another order (squaring and doubling against step
-  by step), so they differ by round-off, which grows about linearly with the outputs
-  (4e-14 measured here; 30 days, 150 times as many outputs, stay below 1e-11);
+* against the general step loop (the path before issue 17), to 1e-10 relative (of each
+  quantity's largest value over the history): the two compose exact step maps of the same
+  model in another order (squared over an output interval against step by step, and the
+  loop's noise steps from the shaping series), so they differ by round-off: 4e-14 measured
+  here.  It grows through the undamped Schuler and Earth-rate modes: 3.6e-9 over 30 days
+  every minute (the slow test below, to 1e-8);
 * against an independent recursion written here: scipy's expm of the Van Loan block of
   each source's augmented model over one output interval (60 steps at once: at rest F is
   constant, so any step is exact; on 2^-14 of it, squared 14 times, as the 0.5 s
@@ -164,3 +166,29 @@ def test_csv_text_is_pandas_text():
         assert csv_text(df, fmt) == df.to_csv(index=False, float_format=fmt)
     mixed = df.assign(name="a,b")  # not all floats: pandas itself
     assert csv_text(mixed, "%.17g") == mixed.to_csv(index=False, float_format="%.17g")
+
+
+@pytest.mark.slow
+def test_thirty_days_every_minute_equals_the_general_loop():
+    """The case of issue 17 itself (43201 outputs, 259200 steps; the general loop takes
+    ~20 s of CPU).  1e-8 relative: round-off grows through the undamped Schuler and Earth-rate
+    modes over 30 days, and two exact compositions of the same model part by 3.6e-9 on the
+    noise covariance (1.8e-9 on the sigmas), where the independent Van Loan recursion of
+    test_equals_an_independent_recursion parts from either by 3e-8."""
+    path = scenario("stationary").with_duration(30 * 86400.0)
+    baro = BaroLoop.at_path_start(path, 100.0)
+    times = np.arange(0.0, path.duration_s + 1e-9, 60.0)
+    sensor = load_sensor("nav-rlg")
+    fast = prop.analyse(path, sensor, times_s=times, baro=baro)
+    keep = prop.REST_HISTORY_MIN_OUTPUTS
+    prop.REST_HISTORY_MIN_OUTPUTS = 10**12
+    try:
+        slow = prop.analyse(path, sensor, times_s=times, baro=baro)
+    finally:
+        prop.REST_HISTORY_MIN_OUTPUTS = keep
+    assert "rest_history" in fast.info
+    assert rel(fast.S, slow.S) < 1e-10
+    assert rel(fast.noise_total(), slow.P_noise.sum(axis=1)) < 1e-8
+    a, b = fast.sigma(), slow.sigma()
+    for col in b.columns:
+        assert rel(a[col].to_numpy(), b[col].to_numpy()) < 1e-8, col

@@ -12,8 +12,9 @@ closed form (the angular integral of the polar density is a Bessel function)::
     P'(t) = (t / k) exp(-t^2 / 2) i0e(t^2 (1 / k^2 - 1) / 4)                         (2)
 
 (i0e the exponentially scaled I0; 2 phi(t) in the 1-D limit k = 0, t exp(-t^2 / 2)
-for a circle).  The radius at probability p solves P(t) = p by Newton's method on
-(1) with the exact derivative (2), batched over all covariances:
+for a circle), and so is its derivative (i1e).  The radius at probability p solves
+P(t) = p by Halley's method on (1) with the exact derivatives, batched over all
+covariances:
 
 * (1) is integrated by Gauss-Legendre on 48 nodes while k / t >= 0.1.  A thinner
   ellipse puts a step of width k / t into erf near u = pi/2 that nodes do not
@@ -23,13 +24,16 @@ for a circle).  The radius at probability p solves P(t) = p by Newton's method o
 
       P(t) = erf(t / sqrt(2)) - 4 k^2 int_0^6 phi(sqrt(t^2 - 2 k^2 s^2)) erfc(s) s / sqrt(t^2 - 2 k^2 s^2) ds
 
-  whose 1/sqrt singularity lies beyond s = t / (sqrt(2) k) > 7.07.  Both rules
-  agree with an adaptive reference to ~1e-13 over k in [0, 1] and p in [1e-3, 0.9999]
-  (tests/test_truth_cep.py holds the independent checks).
-* the start is the radius of the same p at the nearest of 33 axis ratios, solved
-  once per call by bisection; Newton then stops when a step is below 1e-8 t (the next
-  would be ~1e-16 t): one to three evaluations of (1) instead of the 60 bisection
-  passes this replaced (issue 17).
+  whose 1/sqrt singularity lies beyond s = t / (sqrt(2) k) > 7.07.  The radii agree
+  with independent references (tests/test_truth_cep.py) to 1e-13 s1 for p <= 0.95,
+  2e-12 s1 at 0.999 and 2e-11 s1 at 0.9999 (the round-off of P near 1), over k in [0, 1].
+* the start is interpolated (cubic, in v = (1 + t0) k / (k + t0), t0 the 1-D radius)
+  in a table of 129 radii of the same p, solved once per p by bisection and Halley's
+  method (and cached): ~1e-7 relative for 0.2 <= p <= 0.9999.  An element stops after
+  a step below 1e-6 t, so its error is ~1e-18 t (cubic convergence), inside a bracket
+  that a step never leaves (it bisects instead).  One evaluation of (1) for a 30-day
+  history (43201 covariances) where the 60 bisection passes this replaced took 60, and
+  erred by up to 9e-8 s1 for thin ellipses (issue 17).
 
 CEP50 is r at P = 0.5, CEP95 at 0.95; DRMS = sqrt(s1^2 + s2^2), 2DRMS twice that.
 """
