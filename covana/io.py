@@ -178,8 +178,9 @@ def json_records(df) -> str:
 
 
 def csv_text(df, float_format: str | None = None) -> str:
-    """``df.to_csv(index=False, float_format=float_format)``, the same text, about twice
-    as fast for a frame of floats (a 43201 x 16 history: 0.9 s against 1.8 s at %.17g).
+    """``df.to_csv(index=False, float_format=float_format)``, the same text, two to four
+    times as fast for a frame of floats (a 43201 x 16 history at %.17g: 0.29 s against
+    1.09 s, 0.9 s against 1.8 s on a loaded machine; benchmarks/bench_history.py).
 
     pandas formats each value in Python; here one printf-style pass formats them all
     (``float_format``, default ``%r``: repr, pandas' own default), and NaN becomes the
