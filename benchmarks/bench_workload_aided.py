@@ -9,7 +9,11 @@ The cases vary what the estimate counts: the joint sources (dtg-t100: 3 with one
 tactical-mems: 15, nav-rlg with three aids: 17), the updates (1 Hz and 10 Hz GNSS, ZUPTs
 at rest), the model steps (0.1 and 0.01 s, 1 h) and the output times (3 to 6001).
 
-Run: python benchmarks/bench_workload_aided.py
+The last three cases (issue 17) are the many-entries and many-fixes inputs of the fuzz
+run: 40 and 100 [[measurement]] entries (each a joint source: the update cost grows as
+entries x sources) and 20000 listed position fixes.
+
+Run: python benchmarks/bench_workload_aided.py [LABEL-PART]
 """
 
 from __future__ import annotations
@@ -43,6 +47,19 @@ def _zupt(rate, during=None):
                              "filter": {"estimate": ["gyro.bias", "accel.bias"]}})
 
 
+def _entries(n, rate):
+    """``n`` [[measurement]] entries of GNSS velocity, each a joint source of its own (issue 17)."""
+    return aiding_from_dict({"name": f"{n}-gnss-velocity", "measurement": [
+        {"type": "gnss_velocity", "sigma": "0.1 m/s", "rate": rate}] * n, "filter": {"estimate": ["gyro.bias"]}})
+
+
+def _fixes(n, spacing_s):
+    """``n`` position fixes at listed times (bare numbers, s)."""
+    return aiding_from_dict({"name": f"{n}-fixes", "measurement": [
+        {"type": "position_fix", "sigma": "5 m", "times": (np.arange(1, n + 1) * spacing_s).tolist()}],
+        "filter": {"estimate": ["gyro.bias"]}})
+
+
 CASES = [  # label, scenario, duration (stationary), sensor, aiding, times, dt
     ("flight, GNSS 1 Hz", "flight", None, "dtg-t100", _gnss("1 Hz"), [150, 300, 600], None),
     ("flight, GNSS 10 Hz", "flight", None, "dtg-t100", _gnss("10 Hz"), [150, 300, 600], None),
@@ -62,14 +79,23 @@ CASES = [  # label, scenario, duration (stationary), sensor, aiding, times, dt
      np.arange(0.0, 3601.0), None),
     ("rest 10 min, tactical-mems, zupt-alignment", "stationary", 600.0, "tactical-mems",
      load_aiding(EXAMPLES / "aiding-zupt-alignment.toml"), [60, 300, 600], None),
+    ("flight, 40 GNSS velocity entries 0.5 Hz", "flight", None, "fog-910", _entries(40, "0.5 Hz"), [600], None),
+    ("ballistic, 100 GNSS velocity entries 1 Hz", "ballistic", None, "fog-910", _entries(100, "1 Hz"), [60], None),
+    ("rest 1 h, 20000 position fixes", "stationary", 3600.0, "fog-910", _fixes(20000, 0.18), [3600], None),
 ]
 
 
-def main():
+def main(argv=None):
+    """Every case, or those whose label contains the first argument."""
+    import sys
+
+    argv = sys.argv[1:] if argv is None else argv
     mib = 2.0**20
     print(f"{'case':<44}{'Jt':>4}{'steps':>7}{'updates':>8}{'outputs':>8}"
           f"{'s meas':>9}{'s est':>8}{'ratio':>7}{'MiB meas':>10}{'MiB est':>9}{'ratio':>7}")
     for label, scen, dur, imu, aiding, times, dt in CASES:
+        if argv and argv[0] not in label:
+            continue
         path = load_path(scen)
         if dur is not None:
             path = path.with_duration(dur)

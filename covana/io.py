@@ -21,6 +21,48 @@ from covana.errors import CovanaValueError
 FORMATS = ("table", "csv", "json", "md")
 
 
+def _short(text: str, limit: int = 60) -> str:
+    return repr(text) if len(text) <= limit else repr(text[:limit - 3] + "...")
+
+
+def path_problem(path: str | os.PathLike) -> str | None:
+    """What makes ``path`` unusable as a file or folder name before anything is read or
+    written, in words (None: nothing): an empty name, a NUL character, a name or a path
+    longer than the file system allows (the OS says only "File name too long"), or a
+    folder on the way that is a file."""
+    text = os.fspath(path)
+    if not isinstance(text, str):
+        text = os.fsdecode(text)
+    if not text.strip():
+        return f"expected a file name, found {text!r}"
+    if "\0" in text:
+        return f"a file name cannot hold a NUL character, found {_short(text)}"
+    p = Path(text)
+    anchor = next((a for a in [*reversed(p.parents), Path(".")] if a.is_dir()), Path("."))
+    try:
+        name_max = os.pathconf(anchor, "PC_NAME_MAX")
+        path_max = os.pathconf(anchor, "PC_PATH_MAX")
+    except (OSError, ValueError, AttributeError):
+        name_max, path_max = 255, 4096
+    for part in p.parts:
+        n = len(os.fsencode(part))
+        if n > name_max:
+            return (f"the name {_short(part)} is {n} bytes long; a file or folder name may have at most "
+                    f"{name_max} bytes here")
+    n = len(os.fsencode(text))
+    if n > path_max:
+        return f"the path is {n} bytes long; at most {path_max} bytes are allowed here"
+    for parent in reversed(p.parents):
+        if str(parent) in ("", ".") or parent == Path(parent.anchor):
+            continue
+        try:
+            if parent.exists() and not parent.is_dir():
+                return f"{str(parent)!r} is a file, not a folder (in {_short(text)})"
+        except OSError:
+            return None  # the OS names its own problem where the path is used
+    return None
+
+
 def write_atomic(path: str | os.PathLike, write, *, flag: str = "--out") -> Path:
     """Write a file through ``write(tmp_path)`` and rename it into place.
 
@@ -38,6 +80,9 @@ def write_atomic(path: str | os.PathLike, write, *, flag: str = "--out") -> Path
     CovanaValueError
         When the folder does not exist or ``path`` is a folder.
     """
+    problem = path_problem(path)
+    if problem:
+        raise CovanaValueError(f"{flag}: {problem}")
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
@@ -108,8 +153,11 @@ def read_toml(path: str | os.PathLike, *, what: str = "file", key: str | None = 
         One line naming the file, when it does not exist, is not a regular file,
         cannot be read, is not UTF-8 text or is not valid TOML.
     """
-    path = Path(path)
     head = f"{key}: " if key else ""
+    problem = path_problem(path)
+    if problem:
+        raise CovanaValueError(f"{head}{what}: {problem}")
+    path = Path(path)
     if not path.exists():
         raise CovanaValueError(f"{head}{what} {str(path)!r} does not exist")
     if not path.is_file():
@@ -205,5 +253,5 @@ def csv_text(df, float_format: str | None = None) -> str:
     return ",".join(names) + "\n" + body
 
 
-__all__ = ["FORMATS", "csv_text", "current_umask", "format_table", "json_records", "read_toml", "toml_text", "write_atomic",
-           "write_text_atomic"]
+__all__ = ["FORMATS", "csv_text", "current_umask", "format_table", "json_records", "path_problem", "read_toml",
+           "toml_text", "write_atomic", "write_text_atomic"]

@@ -17,9 +17,12 @@ that needs terabytes.
 Limits
 ------
 memory
-    :data:`MEMORY_FRACTION` of the memory available now (``MemAvailable`` of
-    /proc/meminfo, else ``os.sysconf`` free pages, capped by a cgroup limit),
-    or what the user allows (``max_memory_gb``, the ``--max-memory-gb``
+    The smallest of :data:`MEMORY_FRACTION` of the memory available now
+    (``MemAvailable`` of /proc/meminfo, else ``os.sysconf`` free pages), of the
+    cgroup's headroom (``memory.max - memory.current``) and
+    :data:`ADDRESS_SPACE_FRACTION` of the address-space headroom (RLIMIT_AS,
+    ``ulimit -v``, less the process's virtual size; :func:`memory_headroom`), or
+    what the user allows (``max_memory_gb``, the ``--max-memory-gb``
     option).  Not overridable by ``force``: the alternative is a
     ``MemoryError`` or the kernel's out-of-memory killer.
 time
@@ -38,6 +41,11 @@ from covana.errors import CovanaValueError
 #: Fraction of the available memory a run may plan to use (the rest: the interpreter,
 #: the libraries, numpy temporaries the estimate does not see, other programs).
 MEMORY_FRACTION = 0.5
+#: Fraction of the address-space headroom (RLIMIT_AS, ``ulimit -v``, less the virtual size)
+#: a run may plan to use: the limit is the process's own, not shared with other programs,
+#: so more of it than of the machine's memory (the rest: numpy temporaries, the threads'
+#: arenas and stacks the estimate does not see).
+ADDRESS_SPACE_FRACTION = 0.75
 #: Estimated work above which a run is refused unless forced (s): one day.
 MAX_SECONDS = 24 * 3600.0
 #: Memory assumed when the machine's cannot be read (bytes): 4 GiB.
@@ -85,9 +93,16 @@ AIDED_BYTES_PER_SOURCE_STEP = 5000.0
 AIDED_BYTES_PER_SOURCE_INTERVAL = 12000.0
 #: Aided analysis: steps of a chunk (``covana.aided.engine._CHUNK_STEPS``).
 AIDED_CHUNK_STEPS = 2048
-#: Aided analysis: bytes per measurement update (its time, reference sample, H row and the
-#: engine's schedule entry; 615 B measured with 36000 ZUPTs at rest).
-AIDED_BYTES_PER_UPDATE = 1024.0
+#: Aided analysis: bytes per measurement update at the peak of planning the events (the
+#: reference at every update time, the 12-row output map there, the H rows kept and the
+#: engine's schedule entry: 1440 B measured for ZUPT and GNSS at 10 Hz with 36000 and
+#: 360000 updates at rest, of which 600 B are kept; before, 1024 B let a 10-day ZUPT run
+#: pass and fail on its (updates, 12, 10) output map).
+AIDED_BYTES_PER_UPDATE = 1600.0
+#: Aided analysis: floats per measurement entry ([[measurement]]) and joint source of the
+#: engine's per-measurement maps (L: 3 x na, R: 3 x 3; na = the navigation states + 3);
+#: an entry is also a joint source, so they grow as the square of the entries.
+AIDED_FLOATS_PER_MEASUREMENT_SOURCE = 3.0 * 13 + 9.0
 #: Aided analysis: copies of the outputs (P_out (T, Jt, nf, nf), S (T, nf, P), the design
 #: covariance and H) at the peak over the analysis and its true and design sigmas (0.9
 #: measured with 6001 and 3601 output times); 1.5.
@@ -136,57 +151,196 @@ def format_seconds(s: float) -> str:
     return f"{s:.3g} s"
 
 
-def _meminfo_available():
+#: The files the memory is read from; module attributes so that a test can point them at
+#: files of its own (``monkeypatch.setattr(workload, "MEMINFO", ...)``).
+MEMINFO = "/proc/meminfo"
+#: The process's status (``VmSize``: its virtual size, what RLIMIT_AS bounds).
+PROC_STATUS = "/proc/self/status"
+#: Fallback for the virtual size: the first field of statm, in pages.
+PROC_STATM = "/proc/self/statm"
+#: The process's control groups (``0::/path`` for cgroup v2, ``N:memory:/path`` for v1).
+PROC_CGROUP = "/proc/self/cgroup"
+#: Where the control groups are mounted.
+CGROUP_ROOT = "/sys/fs/cgroup"
+#: A cgroup limit at or above this is "no limit" (v1 writes 2^63 rounded to a page).
+_NO_LIMIT = 2**60
+
+
+def _read(path: str) -> str | None:
     try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
+        with open(path, encoding="ascii", errors="replace") as fh:
+            return fh.read()
+    except OSError:
         return None
+
+
+def _meminfo_available():
+    text = _read(MEMINFO)
+    if text is None:
+        return None
+    for line in text.splitlines():
+        if line.startswith("MemAvailable:"):
+            try:
+                return int(line.split()[1]) * 1024
+            except (ValueError, IndexError):
+                return None
     return None
 
 
-def _cgroup_limit():
-    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
-        try:
-            with open(path, encoding="ascii") as fh:
-                text = fh.read().strip()
-        except OSError:
+def virtual_size() -> int | None:
+    """The process's virtual size now (bytes): ``VmSize`` of /proc/self/status, else the
+    first field of /proc/self/statm; None when neither can be read."""
+    text = _read(PROC_STATUS)
+    if text is not None:
+        for line in text.splitlines():
+            if line.startswith("VmSize:"):
+                try:
+                    return int(line.split()[1]) * 1024
+                except (ValueError, IndexError):
+                    break
+    text = _read(PROC_STATM)
+    try:
+        return int(text.split()[0]) * os.sysconf("SC_PAGE_SIZE") if text else None
+    except (ValueError, IndexError, OSError, AttributeError):
+        return None
+
+
+def _address_space_headroom():
+    """RLIMIT_AS's soft limit less the virtual size (bytes, >= 0); None without a limit."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not POSIX
+        return None
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft == resource.RLIM_INFINITY or soft < 0:
+        return None
+    used = virtual_size()
+    return max(0, int(soft) - (used or 0))
+
+
+def _cgroup_dirs():
+    """(version, folder) of the process's memory cgroup and its ancestors, deepest first."""
+    text = _read(PROC_CGROUP) or ""
+    out = []
+    for line in text.splitlines():
+        parts = line.strip().split(":", 2)
+        if len(parts) != 3:
             continue
-        if text.isdigit() and int(text) < 2**60:
-            return int(text)
-    return None
+        hid, controllers, rel = parts
+        if hid == "0" and controllers == "":
+            version, base = 2, CGROUP_ROOT
+        elif "memory" in controllers.split(","):
+            version, base = 1, os.path.join(CGROUP_ROOT, "memory")
+        else:
+            continue
+        rel = rel.strip().strip("/")
+        pieces = rel.split("/") if rel else []
+        for k in range(len(pieces), -1, -1):
+            out.append((version, os.path.join(base, *pieces[:k])))
+    # no /proc/self/cgroup (or a path not mounted here): the mount points themselves
+    out += [(2, CGROUP_ROOT), (1, os.path.join(CGROUP_ROOT, "memory"))]
+    return list(dict.fromkeys(out))
 
 
-def available_memory() -> int:
-    """Bytes of memory available to a new allocation now.
+def _cgroup_headroom():
+    """The smallest ``memory.max - memory.current`` (v2) or ``memory.limit_in_bytes -
+    memory.usage_in_bytes`` (v1) over the process's memory cgroup and its ancestors
+    (bytes, >= 0); None when no limit is set or none can be read."""
+    best = None
+    for version, folder in _cgroup_dirs():
+        names = ("memory.max", "memory.current") if version == 2 else ("memory.limit_in_bytes",
+                                                                        "memory.usage_in_bytes")
+        limit = _read(os.path.join(folder, names[0]))
+        if limit is None:
+            continue
+        limit = limit.strip()
+        if not limit.isdigit() or int(limit) >= _NO_LIMIT:
+            continue  # "max", or v1's "no limit"
+        usage = (_read(os.path.join(folder, names[1])) or "0").strip()
+        room = max(0, int(limit) - (int(usage) if usage.isdigit() else 0))
+        best = room if best is None else min(best, room)
+    return best
 
-    ``MemAvailable`` of /proc/meminfo (free plus reclaimable cache), else the
-    free pages of ``os.sysconf``, else the physical pages, capped by a cgroup
-    limit when there is one; :data:`FALLBACK_MEMORY` when none can be read.
+
+@dataclass(frozen=True)
+class Headroom:
+    """The memory a run may plan to use now, and what sets it.
+
+    Attributes
+    ----------
+    bytes : float
+        The limit: :data:`MEMORY_FRACTION` of the memory available, or
+        :data:`ADDRESS_SPACE_FRACTION` of the address-space headroom, the smaller.
+    source : str
+        "the available memory", "the cgroup's memory limit" or "the address-space limit
+        (ulimit -v)", for messages.
     """
+
+    bytes: float
+    source: str
+
+
+def _machine_memory():
+    """(bytes, source) of the machine's memory available now: ``MemAvailable`` (else the
+    free pages of ``os.sysconf``), capped by the cgroup's headroom; None when unknown."""
     avail = _meminfo_available()
     if avail is None:
         try:
             avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
         except (ValueError, OSError, AttributeError):
-            try:
-                avail = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-            except (ValueError, OSError, AttributeError):
-                avail = FALLBACK_MEMORY
-    limit = _cgroup_limit()
-    return int(min(avail, limit) if limit else avail)
+            avail = None
+    cgroup = _cgroup_headroom()
+    if cgroup is not None and (avail is None or cgroup < avail):
+        return int(cgroup), "the cgroup's memory limit"
+    return (None, None) if avail is None else (int(avail), "the available memory")
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new allocation now, shared with every other program:
+    the smaller of ``MemAvailable`` of /proc/meminfo (else ``os.sysconf`` free pages) and the
+    cgroup's headroom (``memory.max - memory.current``, v1 ``limit_in_bytes -
+    usage_in_bytes``, over the process's cgroup and its ancestors); :data:`FALLBACK_MEMORY`
+    when none can be read.  The process's own address-space limit is
+    :func:`address_space_headroom`; :func:`memory_limit` takes both."""
+    b, _ = _machine_memory()
+    return int(FALLBACK_MEMORY) if b is None else b
+
+
+def address_space_headroom() -> int | None:
+    """What RLIMIT_AS (``ulimit -v``) leaves this process: its soft limit less the virtual
+    size now (bytes, >= 0); None without a limit."""
+    return _address_space_headroom()
+
+
+def memory_headroom() -> Headroom:
+    """The memory a run may plan to use and what sets it: the smallest of
+    :data:`MEMORY_FRACTION` of :func:`available_memory` (the machine's, capped by the
+    cgroup's) and :data:`ADDRESS_SPACE_FRACTION` of :func:`address_space_headroom`."""
+    _, source = _machine_memory()
+    limit = Headroom(MEMORY_FRACTION * available_memory(), source or "the assumed memory (none could be read)")
+    room = address_space_headroom()
+    if room is not None and ADDRESS_SPACE_FRACTION * room < limit.bytes:
+        limit = Headroom(ADDRESS_SPACE_FRACTION * room, "the address-space limit (ulimit -v)")
+    return limit
 
 
 def memory_limit(max_memory_gb: float | None = None) -> float:
     """The bytes a run may plan to use: ``max_memory_gb`` GiB when given, else
-    :data:`MEMORY_FRACTION` of :func:`available_memory`."""
+    :func:`memory_headroom`."""
     if max_memory_gb is not None:
         if not (math.isfinite(max_memory_gb) and max_memory_gb > 0):
             raise CovanaValueError(f"--max-memory-gb: expected a positive number of GiB, found {max_memory_gb!r}")
         return float(max_memory_gb) * 2**30
-    return MEMORY_FRACTION * available_memory()
+    return memory_headroom().bytes
+
+
+def _limit_source() -> str:
+    """What sets the default memory limit, for messages: "50 % of the available memory",
+    or of what a lower cgroup or address-space limit leaves."""
+    h = memory_headroom()
+    fraction = ADDRESS_SPACE_FRACTION if h.source.startswith("the address-space") else MEMORY_FRACTION
+    what = h.source if h.source.startswith(("the available", "the assumed")) else f"what {h.source} leaves"
+    return f"{100 * fraction:g} % of {what}"
 
 
 @dataclass(frozen=True)
@@ -251,7 +405,7 @@ def check(work: Workload, *, option: str, advice: str, max_memory_gb: float | No
     if work.bytes > limit:
         fit = max(0.0, (limit - work.fixed_bytes) / work.per_unit_bytes) if work.per_unit_bytes > 0 else 0.0
         allowed = "set by --max-memory-gb" if max_memory_gb is not None else \
-            f"{100 * MEMORY_FRACTION:g} % of the available memory" + (f"; {memory_note}" if memory_note else "")
+            _limit_source() + (f"; {memory_note}" if memory_note else "")
         raise CovanaValueError(
             f"{option}: {work.what} needs {work.count:.3g} {work.unit} ({format_bytes(work.bytes)}); "
             f"at most ~{fit:.2g} fit in the {format_bytes(limit)} allowed ({allowed}), {advice}")
@@ -296,7 +450,7 @@ def analysis_work(what: str, duration_s: float, dt_s: float, n_outputs: int, *, 
 
 def aided_work(what: str, duration_s: float, dt_s: float, n_outputs: int, n_updates: int, *, n_nav: int,
                n_filter: int, n_params: int, n_sources: int, n_events: int | None = None,
-               by: str = "memory") -> Workload:
+               by: str = "memory", n_measurements: int = 0) -> Workload:
     """An aided analysis (:func:`covana.aided.closed_loop.analyse_aided`) of K model steps,
     U measurement updates and T output times.
 
@@ -305,9 +459,10 @@ def aided_work(what: str, duration_s: float, dt_s: float, n_outputs: int, n_upda
 
         AIDED_BASE_BYTES + Jt C (AIDED_BYTES_PER_SOURCE_STEP + s AIDED_BYTES_PER_SOURCE_INTERVAL)
         + K ANALYSIS_BYTES_PER_STEP + U AIDED_BYTES_PER_UPDATE
+        + 8 M Jt AIDED_FLOATS_PER_MEASUREMENT_SOURCE
         + T 8 c (Jt nf^2 + nf P + nf^2 + (12 + nf - n_nav) nf)
 
-    (C = :data:`AIDED_CHUNK_STEPS`, s = the share of a chunk's steps that end an
+    (C = :data:`AIDED_CHUNK_STEPS` or K when fewer, M = ``n_measurements`` entries, s = the share of a chunk's steps that end an
     interval: events (updates, outputs, at least one a 16 steps) over K;
     c = :data:`AIDED_COPIES_PER_OUTPUT`); work::
 
@@ -319,6 +474,8 @@ def aided_work(what: str, duration_s: float, dt_s: float, n_outputs: int, n_upda
     ----------
     n_events : int, optional
         Distinct event times (updates and outputs); default U + T (an upper bound).
+    n_measurements : int
+        The aiding's measurement entries (each a joint source too: its maps grow as M Jt).
     by : {"memory", "seconds"}
         Count the workload in the unit ("model steps", "measurement updates" or
         "output times") whose memory, or whose work, is the largest; the other parts
@@ -331,7 +488,9 @@ def aided_work(what: str, duration_s: float, dt_s: float, n_outputs: int, n_upda
     Jt, nf, P = float(n_sources), float(n_filter), float(n_params)
     events = float(n_updates + n_outputs if n_events is None else n_events)
     share = min(1.0, max(events, steps / 16.0) / max(steps, 1.0))
-    chunk = AIDED_CHUNK_STEPS * Jt * (AIDED_BYTES_PER_SOURCE_STEP + share * AIDED_BYTES_PER_SOURCE_INTERVAL)
+    chunk = min(float(AIDED_CHUNK_STEPS), steps) * Jt * (AIDED_BYTES_PER_SOURCE_STEP
+                                                         + share * AIDED_BYTES_PER_SOURCE_INTERVAL)
+    chunk += 8.0 * n_measurements * Jt * AIDED_FLOATS_PER_MEASUREMENT_SOURCE
     per_out = 8.0 * AIDED_COPIES_PER_OUTPUT * (Jt * nf**2 + nf * P + nf**2 + (12 + nf - n_nav) * nf)
     mem = {"model steps": (steps, ANALYSIS_BYTES_PER_STEP),
            "measurement updates": (float(n_updates), AIDED_BYTES_PER_UPDATE),
@@ -348,5 +507,6 @@ def aided_work(what: str, duration_s: float, dt_s: float, n_outputs: int, n_upda
     return Workload(what, unit, count, per_unit, fixed, sum(sec.values()))
 
 
-__all__ = ["MAX_SECONDS", "MEMORY_FRACTION", "Workload", "aided_work", "analysis_work", "available_memory", "check",
-           "format_bytes", "format_seconds", "memory_limit", "trajectory_work"]
+__all__ = ["ADDRESS_SPACE_FRACTION", "Headroom", "MAX_SECONDS", "MEMORY_FRACTION", "Workload", "aided_work", "analysis_work", "available_memory",
+           "address_space_headroom", "check", "format_bytes", "format_seconds", "memory_headroom", "memory_limit", "trajectory_work",
+           "virtual_size"]

@@ -36,6 +36,10 @@ believes.  Units are strings parsed by pint (a bare number takes the unit shown)
 ``position_fix``   position fix, north/east/down         m           times (s), no rate
 =================  ====================================  ==========  =====================
 
+Every numeric key has a valid range (:data:`SIGMA_RANGES` per type, :data:`KEY_RANGES`;
+the table of docs/aiding.md): a value outside it is refused naming the key, the value
+and the range.
+
 Outages are half-open, (a, b]: the last measurement before the outage is at or
 before a, none is made after a up to and including b, so the sigma reported at b
 is the drift after b - a seconds without the aid (the sigma at an update time is
@@ -62,14 +66,63 @@ from covana.aided.measurements import TYPES
 from covana.aided.measurements.base import Schedule
 from covana.errors import CovanaTypeError, CovanaValueError, choice_error
 from covana.io import read_toml
-from covana.units import to_si
+from covana.units import si_factor, to_si
+
+from covana.sensors.terms import TAU_RANGE_S
 
 _TOP_KEYS = ("name", "description", "measurement", "filter")
 _MEASUREMENT_KEYS = ("type", "sigma", "sigma_assumed", "tau", "rate", "times", "during", "outages")
 _FILTER_KEYS = ("estimate", "assumed")
 _ASSUMED_SECTIONS = ("gyro", "accel", "initial", "baro")
+
+
+@dataclass(frozen=True)
+class KeyRange:
+    """The valid values of one aiding-file key: ``low <= x <= high`` in ``unit``.
+
+    Attributes
+    ----------
+    low, high : float
+        Both ends included, in ``unit``.
+    unit : str
+        The unit of the ends (a bare number in the file takes it).
+    why : str
+        What sets the ends, for the message and docs/aiding.md.
+    """
+
+    low: float
+    high: float
+    unit: str
+    why: str
+
+    def text(self) -> str:
+        return f"[{self.low:g}, {self.high:g}] {self.unit}"
+
+
+#: The valid range of every numeric aiding-file key, in one place (docs/aiding.md's
+#: "Valid ranges" table shows the same numbers; tests/test_fuzz_hardening.py checks that
+#: they agree).  ``sigma`` and ``sigma_assumed`` by measurement type, in its unit.  The
+#: floors keep every variance (sigma^2) far above the float underflow (a "1e-300 m" sigma
+#: squared is 0: an exact measurement) and below any real aid's accuracy; the ceilings are
+#: those of the sensor file's terms of the same kind (covana.sensors.terms), so every
+#: variance and every product with a trajectory stays far from overflow (a "1e308 m"
+#: sigma made the filter's innovation covariance infinite).
+SIGMA_RANGES = {
+    "gnss_position": KeyRange(1e-3, 1e7, "m", "1 mm, below carrier-phase RTK; 1e7 m, the initial position's ceiling"),
+    "gnss_velocity": KeyRange(1e-4, 1e4, "m/s", "0.1 mm/s; 1e4 m/s, the initial velocity's ceiling"),
+    "zupt": KeyRange(1e-4, 1e4, "m/s", "0.1 mm/s; 1e4 m/s, the initial velocity's ceiling"),
+    "baro_altitude": KeyRange(1e-3, 1e5, "m", "1 mm; 1e5 m, the sensor file's baro ceiling"),
+    "heading": KeyRange(1e-4, 180.0, "deg", "0.36 arcsec, a star tracker's class; 180 deg, where an angle repeats"),
+    "position_fix": KeyRange(1e-3, 1e7, "m", "1 mm, a surveyed point; 1e7 m, the initial position's ceiling"),
+}
+#: The other numeric keys (``times``, ``during`` and ``outages`` are checked against the
+#: path: within 0 .. its end).
+KEY_RANGES = {
+    "tau": KeyRange(TAU_RANGE_S[0], TAU_RANGE_S[1], "s", "as a sensor term's tau (covana.sensors.terms.TAU_RANGE_S)"),
+    "rate": KeyRange(1e-9, 1e4, "Hz", "one in 31 years; 10 kHz, above any IMU's sample rate"),
+}
 #: Longest correlation time of a measurement error (s), as for the sensor terms.
-MAX_TAU_S = 1e12
+MAX_TAU_S = KEY_RANGES["tau"].high
 
 
 @dataclass(frozen=True)
@@ -139,28 +192,52 @@ def _check_keys(d: dict, valid, where: str) -> None:
             raise CovanaValueError(f"{where}{k}: unknown key; valid keys: {', '.join(valid)}")
 
 
-def _positive(value, unit: str, name: str, *, allow_zero: bool = False) -> float:
-    x = to_si(value, unit, name=name)
-    if not (x > 0.0 or (allow_zero and x == 0.0)):
-        raise CovanaValueError(f"{name}: expected a value > 0 {unit}, found {_show(value)}")
+def _in_range(value, rng: KeyRange, name: str, what: str = "") -> float:
+    """``value`` (a number in ``rng.unit`` or a string with its own unit) in SI, refused
+    unless > 0 and within ``rng`` (the message: the key, the range, what sets it, the value)."""
+    x = to_si(value, rng.unit, name=name)
+    factor = si_factor(rng.unit)
+    shown = _show(value)
+    where = f"{what}: " if what else ""
+    if not x > 0.0:
+        raise CovanaValueError(f"{name}: expected a value > 0 {rng.unit} (valid: {rng.text()}), found {shown}")
+    if not rng.low * factor * (1 - 1e-12) <= x <= rng.high * factor * (1 + 1e-12):
+        raise CovanaValueError(f"{name}: expected a value within {rng.text()} ({where}{rng.why}), found {shown}"
+                               + ("" if isinstance(value, (int, float)) or str(value).split()[-1:] == [rng.unit]
+                                  else f" = {x / factor:g} {rng.unit}"))
     return x
 
 
-def _sigma(value, unit: str, dim: int, name: str) -> np.ndarray:
-    """A scalar (all axes) or a list of ``dim`` values, each > 0, in SI."""
+def _sigma(value, kind: str, dim: int, name: str) -> np.ndarray:
+    """A scalar (all axes) or a list of ``dim`` values, each within :data:`SIGMA_RANGES`
+    of the type, in SI."""
     items = value if isinstance(value, list) else [value]
     if isinstance(value, list) and len(items) != dim:
         raise CovanaValueError(f"{name}: expected a scalar or {dim} values, found {len(items)}")
-    out = np.array([_positive(v, unit, f"{name}" if len(items) == 1 else f"{name}[{i}]")
+    out = np.array([_in_range(v, SIGMA_RANGES[kind], f"{name}" if len(items) == 1 else f"{name}[{i}]", kind)
                     for i, v in enumerate(items)])
     return np.broadcast_to(out, (dim,)).copy()
 
 
 def _seconds(value, name: str) -> float:
-    x = to_si(value, "s", name=name)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        x = float(value)  # a bare number is in s: no unit to parse (a file may list millions)
+    else:
+        x = to_si(value, "s", name=name)
     if not np.isfinite(x):
         raise CovanaValueError(f"{name}: expected a finite time in s, found {_show(value)}")
     return x
+
+
+def _times(value, name: str) -> tuple:
+    """A list of times (s): bare numbers read at once, strings with units one by one."""
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        t = np.asarray(value, dtype=float)
+        bad = np.flatnonzero(~np.isfinite(t))
+        if bad.size:
+            raise CovanaValueError(f"{name}[{bad[0]}]: expected a finite time in s, found {_show(value[bad[0]])}")
+        return tuple(t.tolist())
+    return tuple(_seconds(v, f"{name}[{k}]") for k, v in enumerate(value))
 
 
 def _intervals(value, name: str) -> tuple:
@@ -195,17 +272,15 @@ def _measurement(d, i: int, source: str, label: str):
     cls = TYPES[kind]
     if "sigma" not in d:
         raise CovanaValueError(f"{where}sigma: missing (the aid's 1-sigma error in {cls.UNIT})")
-    sigma = _sigma(d["sigma"], cls.UNIT, cls.dim_of(), f"{where}sigma")
-    assumed = (_sigma(d["sigma_assumed"], cls.UNIT, cls.dim_of(), f"{where}sigma_assumed")
+    sigma = _sigma(d["sigma"], kind, cls.dim_of(), f"{where}sigma")
+    assumed = (_sigma(d["sigma_assumed"], kind, cls.dim_of(), f"{where}sigma_assumed")
                if "sigma_assumed" in d else sigma.copy())
     tau = None
     if "tau" in d:
         if not cls.CORRELATED:
             raise CovanaValueError(f"{where}tau: a {kind} error is white here; a correlated error (tau) is "
                                    f"allowed for {', '.join(t for t, c in TYPES.items() if c.CORRELATED)}")
-        tau = _positive(d["tau"], "s", f"{where}tau")
-        if tau > MAX_TAU_S:
-            raise CovanaValueError(f"{where}tau: expected at most {MAX_TAU_S:g} s, found {_show(d['tau'])}")
+        tau = _in_range(d["tau"], KEY_RANGES["tau"], f"{where}tau")
     if kind == "position_fix":
         if "rate" in d:
             raise CovanaValueError(f"{where}rate: a position_fix is made at listed times; give times = [...] (s)")
@@ -213,7 +288,7 @@ def _measurement(d, i: int, source: str, label: str):
             raise CovanaValueError(f"{where}times: missing (the times of the fixes, s)")
         if not isinstance(d["times"], list) or not d["times"]:
             raise CovanaTypeError(f"{where}times: expected a non-empty list of times in s, found {_show(d['times'])}")
-        times = tuple(_seconds(v, f"{where}times[{k}]") for k, v in enumerate(d["times"]))
+        times = _times(d["times"], f"{where}times")
         if min(times) < 0:
             raise CovanaValueError(f"{where}times: expected times >= 0 s, found {min(times):g} s")
         if len(set(times)) != len(times):
@@ -226,7 +301,7 @@ def _measurement(d, i: int, source: str, label: str):
             raise CovanaValueError(f"{where}times: only a position_fix takes listed times; give rate = \"1 Hz\"")
         if "rate" not in d:
             raise CovanaValueError(f"{where}rate: missing (the measurement rate, e.g. \"1 Hz\")")
-        rate = _positive(d["rate"], "Hz", f"{where}rate")
+        rate = _in_range(d["rate"], KEY_RANGES["rate"], f"{where}rate")
         schedule = Schedule(rate_hz=rate,
                             during=_intervals(d["during"], f"{where}during") if "during" in d else None,
                             outages=_intervals(d["outages"], f"{where}outages") if "outages" in d else ())

@@ -49,6 +49,29 @@ _AHEAD = 2
 _MAX_INTERVAL = 16
 #: Shaping states per source (the most channels of a sensor term).
 R_MAX = 3
+#: Most measurement updates x joint sources in one chunk: many aids due at the same times
+#: (200 [[measurement]] entries) split their chunk, so the progress moves (a chunk of
+#: 2048 steps of ZUPTs at 10 Hz with 16 sources is 32768: unchanged).
+_CHUNK_UPDATE_WORK = 1 << 16
+
+
+def _chunk_bounds(Kn: int, due: dict, Jt: int) -> list:
+    """(c0, c1) of every chunk: at most :data:`_CHUNK_STEPS` steps and, from one step up,
+    at most :data:`_CHUNK_UPDATE_WORK` updates x sources due in (c0, c1]."""
+    if not due:
+        return [(c0, min(Kn, c0 + _CHUNK_STEPS)) for c0 in range(0, Kn, _CHUNK_STEPS)]
+    work = np.zeros(Kn + 1)
+    for g, items in due.items():
+        if 0 < g <= Kn:
+            work[g] = len(items) * Jt
+    cum = np.cumsum(work)
+    out, c0 = [], 0
+    while c0 < Kn:
+        c1 = int(np.searchsorted(cum, cum[c0] + _CHUNK_UPDATE_WORK, side="right")) - 1
+        c1 = max(c0 + 1, min(c1, c0 + _CHUNK_STEPS, Kn))
+        out.append((c0, c1))
+        c0 = c1
+    return out
 
 
 def _source_steps(noise, ms, F, Gm, dt, n: int):
@@ -330,7 +353,7 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
         if progress is not None:
             progress(c1, Kn)
 
-    chunks = [(c0, min(Kn, c0 + _CHUNK_STEPS)) for c0 in range(0, Kn, _CHUNK_STEPS)]
+    chunks = _chunk_bounds(Kn, due, Jt)
     pool = ThreadPoolExecutor(_AHEAD)
     try:
         ahead = [pool.submit(model, *c) for c in chunks[:_AHEAD]]

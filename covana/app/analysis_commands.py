@@ -115,7 +115,7 @@ def _check_analysis(args, path, sensor, n_outputs: int, *, option: str, baro, wh
 
     return check_case(path, sensor, _aiding(args), dt_s=getattr(args, "dt_s", None), n_outputs=n_outputs,
                       baro=baro, scenario_name=args.scenario, option=option, advice=advice, what=what,
-                      **_limits(args))
+                      notify=lambda text: setattr(args, "long_work_note", text), **_limits(args))
 
 
 def _progress_bar(path=None, *, desc: str = "propagate", unit: str = "step"):
@@ -153,6 +153,8 @@ def _run_analysis(args, path, sensor, baro, times):
     terminal and a note where the Euler-angle errors are undefined; with ``--aiding``
     the filter's estimation error (:func:`covana.aided.closed_loop.analyse_aided`)."""
     aiding = _aiding(args)
+    if getattr(args, "long_work_note", None):  # a long aided run says so as it starts (its planning precedes the bar)
+        note(args.long_work_note)
     if aiding is not None:
         from covana.aided.closed_loop import analyse_aided
 
@@ -239,6 +241,23 @@ def cmd_response(args) -> int:
     return 0
 
 
+def _budget_quantities(args) -> tuple:
+    """The quantities a budget of ``args`` will have, known before the analysis: the
+    output quantities and horiz_m, and with --aiding the filter's estimated terms'
+    (its design, :func:`covana.aided.closed_loop.aided_design`, needs no propagation)."""
+    from covana.lincov.budget import BUDGET_QUANTITIES
+
+    aiding = _aiding(args)
+    if aiding is None:
+        return tuple(BUDGET_QUANTITIES)
+    from covana.aided.closed_loop import aided_design
+    from covana.sensors.catalogue import load_sensor
+
+    _, design = aided_design(load_sensor(args.imu), aiding, 9 if getattr(args, "no_baro", False) else 10)
+    extra = tuple(q for q, _, _ in design.quantities())
+    return tuple(q for q in BUDGET_QUANTITIES if q != "horiz_m") + extra + ("horiz_m",)
+
+
 def cmd_budget(args) -> int:
     from covana.aided.tables import with_design_rows
     from covana.lincov.budget import budget
@@ -246,6 +265,7 @@ def cmd_budget(args) -> int:
     from covana.lincov.budget import budget_quantities
 
     rank_by = getattr(args, "rank_by", "horiz_m")
+    check_rank_by(rank_by, _budget_quantities(args))  # before any work: the quantities need no analysis
     a = _analyse(args, args.times)
     check_rank_by(rank_by, budget_quantities(a))
     df = budget(a, by=args.by)

@@ -13,7 +13,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
+
+#: Estimated work (s) above which an aided analysis that passes its check is announced
+#: (``notify`` of :func:`check_case`).
+LONG_WORK_S = 20.0
 
 
 @dataclass(frozen=True)
@@ -56,32 +59,11 @@ PAGE = Wording("the model step", ("the model step", "raise the model step (0: th
                "aiding", None, None)
 
 
-def _aided_counts(path, sensor, aiding, dt_s, *, baro, name: str):
-    """The model step (:func:`covana.aided.closed_loop.aided_model`: the aided default at
-    rest is at most 1 / the highest rate), checked, and (n_filter, n_params, n_sources,
-    n_updates, update times) of an aided analysis."""
-    from covana.aided.closed_loop import aided_model
-
-    truth, design, dt_s = aided_model(path, sensor, aiding, dt_s, baro, name=name)
-    T = float(path.duration_s)
-    times = [m.schedule.times(T, where=m.where) for m in aiding.measurements]
-    n_updates = sum(len(t) for t in times)
-    at = np.unique(np.concatenate(times)) if times else np.zeros(0)
-    return dt_s, (design.n, truth.n_params, len(truth.noise) + len(aiding.measurements), n_updates, at)
-
-
 def _aided(path, sensor, aiding, *, dt_s, n_outputs, baro, by, what, scenario_name, name):
-    from covana.lincov.propagate import default_model_step, is_stationary
-    from covana.workload import aided_work
+    from covana.aided.workload import aided_workload
 
-    moving = not is_stationary(path)
-    n = 9 if baro is None else 10
-    dt, (nf, n_params, n_sources, n_updates, at) = _aided_counts(path, sensor, aiding, dt_s, baro=baro, name=name)
-    text = (f"{what} with {n_updates} measurement update{'s' if n_updates != 1 else ''} of {aiding.name!r} "
-            f"over {path.duration_s:g} s of {scenario_name!r} at a {dt:g} s model step")
-    work = aided_work(text, path.duration_s, dt, n_outputs, n_updates, n_nav=n, n_filter=nf, n_params=n_params,
-                      n_sources=n_sources, n_events=len(at) + n_outputs, by=by)
-    return work, dt, dt_s is None and dt < default_model_step(path.duration_s, moving=moving)
+    return aided_workload(path, sensor, aiding, dt_s=dt_s, n_outputs=n_outputs, baro=baro, by=by, what=what,
+                          scenario_name=scenario_name, name=name)
 
 
 def aided_estimate(path, sensor, aiding, *, dt_s: float | None, n_outputs: int, baro, by: str = "memory"):
@@ -93,7 +75,7 @@ def aided_estimate(path, sensor, aiding, *, dt_s: float | None, n_outputs: int, 
 
 def check_case(path, sensor, aiding=None, *, dt_s: float | None, n_outputs: int, baro, scenario_name: str,
                option: str, advice: str | None = None, what: str | None = None, words: Wording = CLI,
-               max_memory_gb: float | None = None, force: bool = False) -> float:
+               max_memory_gb: float | None = None, force: bool = False, notify=None) -> float:
     """Refuse a model step the discretization does not represent, and an analysis that does
     not fit; returns the model step.
 
@@ -120,6 +102,10 @@ def check_case(path, sensor, aiding=None, *, dt_s: float | None, n_outputs: int,
     max_memory_gb : float, optional
     force : bool
         Run work longer than :data:`covana.workload.MAX_SECONDS` anyway.
+    notify : callable, optional
+        ``notify(text)`` with the estimated work of an aided analysis that passes but
+        takes longer than :data:`LONG_WORK_S` (the CLI's note: a long run says so before
+        it starts, as its planning precedes the progress bar).
 
     Raises
     ------
@@ -152,6 +138,10 @@ def check_case(path, sensor, aiding=None, *, dt_s: float | None, n_outputs: int,
                                    what=what, scenario_name=scenario_name, name=words.step)
         opt, adv = words.advice(work.unit, option, advice, dt_given=dt_s is not None, by_rate=by_rate)
         check(work, option=opt, advice=adv, force=forced, force_note=words.force_note, **limits)
+    if notify is not None and work.seconds > LONG_WORK_S:
+        from covana.workload import format_seconds
+
+        notify(f"{work.what}: about {format_seconds(work.seconds)} of work estimated")
     return dt
 
 

@@ -55,8 +55,8 @@ IMU_HELP = (f"catalogue sensor (dtg-t100, fog-910, nav-rlg, tactical-mems, ...) 
 
 
 def _scenario_imu(p):
-    p.add_argument("scenario", metavar="SCENARIO", help=SCENARIO_HELP)
-    p.add_argument("--imu", required=True, metavar="SENSOR", help=IMU_HELP)
+    p.add_argument("scenario", metavar="SCENARIO", type=opt.path_arg("SCENARIO", empty=True), help=SCENARIO_HELP)
+    p.add_argument("--imu", required=True, metavar="SENSOR", type=opt.path_arg("--imu", what="a catalogue sensor or a sensor file"), help=IMU_HELP)
 
 
 def _analysis_args(p, *, times: bool = True, aiding: bool = True):
@@ -69,7 +69,7 @@ def _analysis_args(p, *, times: bool = True, aiding: bool = True):
                    help="model step (default 0.1 s moving, at most 1 s; 10 s at rest)")
     _baro_args(p)
     if aiding:
-        p.add_argument("--aiding", metavar="FILE.toml", default=None,
+        p.add_argument("--aiding", metavar="FILE.toml", default=None, type=opt.path_arg("--aiding"),
                        help="aiding file (GNSS, ZUPT, fixes, the Kalman filter): analyse the filter's "
                             f"estimation error, true beside design (format: {opt.AIDING_FORMAT_DOC}; "
                             "default: none, free inertial)")
@@ -103,7 +103,7 @@ def build_parser() -> opt.OneLineParser:
                    help="sample rate in Hz (default 100 Hz)")
     p.add_argument("--duration-s", type=opt.positive("--duration-s"), default=None,
                    help="truncate or extend the scenario to this length in s (default: the scenario's own)")
-    p.add_argument("--out", metavar="FILE.csv",
+    p.add_argument("--out", metavar="FILE.csv", type=opt.path_arg("--out"),
                    help="the CSV file to write (required without --list; columns in s, deg, m, m/s, m/s^2, rad/s)")
     opt.add_limit_args(p)
     p.set_defaults(func=cmd_trajectory)
@@ -148,7 +148,7 @@ def build_parser() -> opt.OneLineParser:
 
     p = sub.add_parser("propagate", help="1-sigma history of every quantity to CSV")
     _analysis_args(p, times=False)
-    p.add_argument("--out", required=True, metavar="FILE.csv",
+    p.add_argument("--out", required=True, metavar="FILE.csv", type=opt.path_arg("--out"),
                    help="the CSV file to write (required): time_s and the 1-sigma of every quantity in its unit")
     p.add_argument("--every-s", type=opt.positive("--every-s"), default=1.0,
                    help="output interval in s (default 1 s)")
@@ -172,11 +172,11 @@ def build_parser() -> opt.OneLineParser:
                    help="Dask distributed scheduler address, tcp://host:port (default: none, local processes)")
     p.add_argument("--scheduler-timeout-s", type=opt.positive("--scheduler-timeout-s"), default=None,
                    help="how long to wait for the scheduler, in s (default: dask's connect timeout, 30 s)")
-    p.add_argument("--aiding", metavar="FILE.toml", default=None,
+    p.add_argument("--aiding", metavar="FILE.toml", default=None, type=opt.path_arg("--aiding"),
                    help="aiding file: the nonlinear navigator with an error-state EKF in the loop (feedback), "
                         f"against the filter's true covariance (and the design one); format: {opt.AIDING_FORMAT_DOC} "
                         "(default: none, free inertial)")
-    p.add_argument("--checkpoint", default=None, metavar="DIR",
+    p.add_argument("--checkpoint", default=None, metavar="DIR", type=opt.path_arg("--checkpoint", empty=True),
                    help="keep finished chunks in DIR and resume an interrupted campaign from them, aided or "
                         "not (default: none)")
     p.add_argument("--format", choices=("table", "json"), default="table")
@@ -187,13 +187,13 @@ def build_parser() -> opt.OneLineParser:
     p = sub.add_parser("simulate", help="one realisation: true and computed trajectories to CSV")
     _scenario_imu(p)
     _seed(p, required=True)
-    p.add_argument("--out", required=True, metavar="FILE.csv",
+    p.add_argument("--out", required=True, metavar="FILE.csv", type=opt.path_arg("--out"),
                    help="the CSV file to write (required): true and computed trajectories and their errors")
     p.add_argument("--rate-hz", type=opt.positive("--rate-hz"), default=100.0,
                    help="IMU sample rate in Hz (default 100 Hz)")
     p.add_argument("--every-s", type=opt.positive("--every-s"), default=1.0,
                    help="output interval in s (default 1 s; a multiple of 1/--rate-hz)")
-    p.add_argument("--aiding", metavar="FILE.toml", default=None,
+    p.add_argument("--aiding", metavar="FILE.toml", default=None, type=opt.path_arg("--aiding"),
                    help="aiding file: the navigator with an error-state EKF in the loop (feedback); adds the "
                         "filter's estimates and design 1-sigma; at rest the run spans the aiding's intervals; "
                         f"the same draws as validate --aiding's run 0 (format: {opt.AIDING_FORMAT_DOC}; "

@@ -170,6 +170,27 @@ def probability(name: str):
     return parse
 
 
+def path_arg(name: str, *, empty: bool = False, what: str = "a file name"):
+    """An argparse type: a file or folder name that can exist (:func:`covana.io.path_problem`:
+    not empty, no name longer than the file system allows, no file where a folder must be),
+    refused with one line naming ``name`` and the problem.  ``empty=True`` leaves an empty
+    text to the command's own check (SCENARIO: a built-in name or a file); ``what`` is what
+    an empty text should have been ("a catalogue sensor or a sensor file")."""
+    from covana.io import path_problem
+
+    def parse(text: str) -> str:
+        if not text.strip():
+            if empty:
+                return text
+            raise argparse.ArgumentTypeError(f"{name}: expected {what}, found {text!r}")
+        problem = path_problem(text)
+        if problem:
+            raise argparse.ArgumentTypeError(f"{name}: {problem}")
+        return text
+
+    return parse
+
+
 _ADDRESS = re.compile(r"^(?:(tcp|tls|ucx|ws|wss)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9._-]*[A-Za-z0-9])?)"
                       r":(\d{1,5})/?$")
 
@@ -222,7 +243,8 @@ def default_times(duration_s: float):
 def add_limit_args(p) -> None:
     """``--max-memory-gb`` and ``--force`` of a command whose run is estimated first."""
     p.add_argument("--max-memory-gb", type=positive("--max-memory-gb"), default=None, metavar="GB",
-                   help="memory a run may use, in GB (default: half of the available memory)")
+                   help="memory a run may use, in GB (default: half of the available memory, the least of the "
+                        "free memory, the address-space limit (ulimit -v) and the cgroup's limit)")
     p.add_argument("--force", action="store_true",
                    help="run even when the estimated work exceeds a day (memory is always checked)")
 
@@ -230,4 +252,4 @@ def add_limit_args(p) -> None:
 __all__ = ["AIDING_FORMAT_DOC", "BARO_TAU_RANGE_S", "EXIT_BAD_INPUT", "EXIT_CHECK_FAILED", "EXIT_CODES_TEXT",
            "EXIT_INTERNAL_ERROR", "EXIT_INTERRUPTED", "EXIT_OK", "FORMAT_MEANING", "OneLineParser",
            "SENSOR_FORMAT_DOC", "STUDY_FORMAT_DOC", "add_limit_args", "default_times", "finite", "format_help",
-           "in_range", "integer", "parse_times", "positive", "probability", "scheduler_address", "times"]
+           "in_range", "integer", "parse_times", "path_arg", "positive", "probability", "scheduler_address", "times"]

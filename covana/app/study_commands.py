@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import sys
 from covana.errors import CovanaValueError
+from covana.app.options import path_arg
 from covana.io import FORMATS, write_text_atomic
 
 def cmd_trade(args) -> int:
@@ -19,6 +20,7 @@ def cmd_trade(args) -> int:
     from covana.studies.trade import plot_trade, report, save_figure, trade
 
     study = load_study(args.study)
+    study.check_workloads()  # every analysis estimated before the first runs
     result = trade(study)
     if args.plot:
         path = save_figure(plot_trade(result), args.plot)
@@ -36,14 +38,15 @@ def cmd_trade(args) -> int:
 def cmd_check(args) -> int:
     """``covana check STUDY.toml``: exit 0 when every requirement passes, 1 when any fails."""
     from covana.studies.spec import check_study
-
-    if args.format != "table":
-        return check_study(args.study, args.format)
-    from covana.app.terminal import check_text
-    from covana.studies.spec import check, exit_code
     from covana.studies.study import load_study
 
     study = load_study(args.study)
+    study.check_workloads()  # every analysis estimated before the first runs
+    if args.format != "table":
+        return check_study(study, args.format)
+    from covana.app.terminal import check_text
+    from covana.studies.spec import check, exit_code
+
     df = check(study)
     sys.stdout.write(check_text(study, df))
     return exit_code(df)
@@ -55,6 +58,7 @@ def cmd_allocate(args) -> int:
     from covana.studies.study import load_study
 
     study = load_study(args.study)
+    study.check_workloads()  # every analysis estimated before the first runs
     try:
         result = allocate(study, solver=args.solver)
     except InfeasibleAllocation as exc:
@@ -87,6 +91,9 @@ def cmd_report(args) -> int:
     else:
         if args.quick:
             raise CovanaValueError("--quick: only for the paper's report (no STUDY.toml)")
+        from covana.studies.study import load_study
+
+        load_study(args.study).check_workloads()  # every analysis estimated before the first runs
         out = study_report(args.study, args.out, progress=True)
     print(f"wrote {out / 'index.html'} and {out / 'README.md'}")
     return 0
@@ -192,20 +199,22 @@ def register(sub) -> None:
     from covana.report.pages import DEFAULT_OUT
 
     p = sub.add_parser("trade", help="compare sensor sets across scenarios (and sweep a parameter)")
-    p.add_argument("study", metavar="STUDY.toml", help="study file (format: docs/study-format.md)")
+    p.add_argument("study", metavar="STUDY.toml", type=path_arg("STUDY.toml"),
+                   help="study file (format: docs/study-format.md)")
     p.add_argument("--format", choices=FORMATS, default="table")
-    p.add_argument("--plot", metavar="FILE.png", default=None, help="write the trade figure (and sweeps) as PNG (default: none)")
+    p.add_argument("--plot", metavar="FILE.png", default=None, type=path_arg("--plot"), help="write the trade figure (and sweeps) as PNG (default: none)")
     p.set_defaults(func=cmd_trade)
 
     p = sub.add_parser("check", help="check a study's sensors against its requirements (exit 1 on a failure)")
-    p.add_argument("study", metavar="STUDY.toml", help="study file (format: docs/study-format.md)")
+    p.add_argument("study", metavar="STUDY.toml", type=path_arg("STUDY.toml"),
+                   help="study file (format: docs/study-format.md)")
     p.add_argument("--format", choices=FORMATS, default="table")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("allocate", help="cheapest per-source 1-sigma values meeting a study's requirements")
-    p.add_argument("study", metavar="STUDY.toml", help="study file with [allocate] and [costs] (format: docs/study-format.md)")
+    p.add_argument("study", metavar="STUDY.toml", type=path_arg("STUDY.toml"), help="study file with [allocate] and [costs] (format: docs/study-format.md)")
     p.add_argument("--format", choices=FORMATS, default="table")
-    p.add_argument("--out", metavar="SENSOR.toml", default=None, help="write the allocated sensor file (format: docs/sensor-format.md; default: none)")
+    p.add_argument("--out", metavar="SENSOR.toml", default=None, type=path_arg("--out"), help="write the allocated sensor file (format: docs/sensor-format.md; default: none)")
     p.add_argument("--solver", default=None, help="cvxpy solver (default CLARABEL, HIGHS for grades)")
     p.set_defaults(func=cmd_allocate)
 
@@ -215,7 +224,7 @@ def register(sub) -> None:
                     "flight with DTG and FOG, ballistic missile, budgets, corrections, Monte Carlo check) "
                     "into DIR/index.html (self-contained) and DIR/README.md with fig-*.png. The folder is "
                     "replaced only when the new report is complete.")
-    p.add_argument("study", nargs="?", metavar="STUDY.toml", default=None,
+    p.add_argument("study", nargs="?", metavar="STUDY.toml", default=None, type=path_arg("STUDY.toml"),
                    help="a study file (format: docs/study-format.md); default: the paper's report")
     p.add_argument("--out", default=None, metavar="DIR",
                    help=f"report folder (default {DEFAULT_OUT}, or reports/<study name> for a study)")

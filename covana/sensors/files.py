@@ -360,14 +360,15 @@ def _parse_stochastic(value, path: str, kind: str):
     # gm-list
     if _none(value):
         return ()
-    if isinstance(value, dict):
+    single = isinstance(value, dict)  # one term: a table instead of a list of one (docs/sensor-format.md)
+    if single:
         value = [value]
     if not isinstance(value, (list, tuple)):
-        raise CovanaTypeError(f"{path}: expected a list of tables [{{ sigma, tau }}, ...], "
-                              f"found {type(value).__name__} {_show(value)}")
+        raise CovanaTypeError(f"{path}: expected a list of tables [{{ sigma, tau }}, ...] (or one table "
+                              f"{{ sigma, tau }}), found {type(value).__name__} {_show(value)}")
     out = []
     for i, t in enumerate(value):
-        name = f"{path}[{i}]"
+        name = path if single else f"{path}[{i}]"
         if not isinstance(t, dict):
             raise CovanaTypeError(f"{name}: expected a table {{ sigma, tau }}, found {type(t).__name__} {_show(t)}")
         unknown = [k for k in t if k not in ("sigma", "tau")]

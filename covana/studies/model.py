@@ -207,7 +207,7 @@ class Study:
         times = self.needed_times(scenario) if times_s is None else np.unique(np.asarray(times_s, dtype=float))
         path = self.path(scenario, float(times.max()))
         baro = self.baro(path)
-        self.check_work(scenario, path, model, len(times), baro)
+        self.check_work(scenario, path, model, len(times), baro, design_sensor=design_sensor)
         return self.analyse_path(scenario, path, model, times, baro, design_sensor=design_sensor)
 
     def analyse_path(self, scenario: str, path, model, times_s, baro, *, design_sensor=None):
@@ -223,10 +223,12 @@ class Study:
 
         return analyse(path, model, times_s=times_s, dt_s=self.dt_s, baro=baro, include_zero=True)
 
-    def check_work(self, scenario: str, path, model, n_outputs: int, baro) -> None:
-        """Refuse (CovanaValueError, one line naming ``times_s`` or ``dt_s``) an analysis of
-        ``model`` on ``path`` at ``n_outputs`` output times that would not fit in memory or
-        take more than a day (:func:`covana.workload.check`)."""
+    def check_work(self, scenario: str, path, model, n_outputs: int, baro, *, design_sensor=None) -> None:
+        """Refuse (CovanaValueError, one line naming ``times_s``, ``dt_s`` or the scenario's
+        ``aiding``) an analysis of ``model`` on ``path`` at ``n_outputs`` output times that
+        would not fit in memory or take more than a day (:func:`covana.workload.check`); an
+        aided scenario is counted as a single aided run is
+        (:func:`covana.aided.workload.aided_workload`: its updates, filter and sources)."""
         from covana.lincov.propagate import default_model_step, is_stationary
         from covana.sensors.sources import SourceSet
         from covana.workload import analysis_work, check
@@ -235,8 +237,26 @@ class Study:
         dt = self.dt_s if self.dt_s is not None else default_model_step(path.duration_s, moving=moving)
         if not 0 < dt <= path.duration_s:
             return  # analyse refuses the model step itself, with its range
+        what = f"{n_outputs} output time{'s' if n_outputs != 1 else ''}"
+        aiding = self.aiding.get(scenario)
+        if aiding is not None:
+            from covana.aided.workload import aided_workload
+
+            where = f"scenario {scenario!r}: aiding {aiding.name!r}"
+            for by, forced in (("memory", True), ("seconds", False)):
+                work, _, by_rate = aided_workload(path, model, aiding.designed_for(design_sensor), dt_s=self.dt_s,
+                                                  n_outputs=n_outputs, baro=baro, by=by, what=what,
+                                                  scenario_name=scenario, name="dt_s")
+                if work.unit == "model steps" and self.dt_s is not None and not by_rate:
+                    option, advice = "dt_s", "raise dt_s"
+                elif work.unit in ("model steps", "measurement updates"):
+                    option, advice = where, "lower its measurement rates (rate) or limit them (during)"
+                else:
+                    option, advice = "times_s", "give fewer times (a coarser requirement step_s)"
+                check(work, option=option, advice=advice, force=forced, memory_note=None, force_note=None)
+            return
         src = SourceSet(model, include_zero=True)
-        work = analysis_work(f"{n_outputs} output time{'s' if n_outputs != 1 else ''} over {path.duration_s:g} s of scenario {scenario!r} at a "
+        work = analysis_work(f"{what} over {path.duration_s:g} s of scenario {scenario!r} at a "
                              f"{dt:g} s model step", path.duration_s, dt, n_outputs, moving=moving,
                              n_states=9 if baro is None else 10, n_params=src.n_params, n_noise=len(src.noise))
         if work.unit == "model steps" and self.dt_s is not None:
@@ -246,6 +266,17 @@ class Study:
         else:
             option, advice = "times_s", "give fewer times (a coarser requirement step_s)"
         check(work, option=option, advice=advice)
+
+    def check_workloads(self) -> None:
+        """Check every analysis the study makes (each sensor on each scenario, at
+        :meth:`needed_times`) before any of them runs: a study is refused up front, as a
+        single run is, not after its first analyses."""
+        for scenario in self.scenarios:
+            times = self.needed_times(scenario)
+            path = self.path(scenario, float(times.max()))
+            baro = self.baro(path)
+            for model in self.sensors.values():
+                self.check_work(scenario, path, model, len(times), baro)
 
     def analysis(self, scenario: str, sensor: str):
         """The cached analysis of a study sensor on a scenario at :meth:`needed_times`."""

@@ -1,0 +1,65 @@
+"""The workload of an aided analysis, counted before anything is allocated.
+
+:func:`aided_workload` counts what :func:`covana.aided.closed_loop.analyse_aided`
+will do (its model step, filter states, joint sources, the measurement updates its
+schedules make over the path) and returns :func:`covana.workload.aided_work` of
+it.  It is shared by the single runs' check (:mod:`covana.app.case_check`, the
+CLI and the GUI) and the studies' (:meth:`covana.studies.model.Study.check_work`),
+so a study is refused up front exactly as a single run is.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def aided_counts(path, sensor, aiding, dt_s, *, baro, name: str):
+    """The model step (:func:`covana.aided.closed_loop.aided_model`: the aided default at
+    rest is at most 1 / the highest rate), checked, and (n_filter, n_params, n_sources,
+    n_updates, distinct update times) of an aided analysis."""
+    from covana.aided.closed_loop import aided_model
+
+    truth, design, dt_s = aided_model(path, sensor, aiding, dt_s, baro, name=name)
+    T = float(path.duration_s)
+    times = [m.schedule.times(T, where=m.where) for m in aiding.measurements]
+    n_updates = sum(len(t) for t in times)
+    at = np.unique(np.concatenate(times)) if times else np.zeros(0)
+    return dt_s, (design.n, truth.n_params, len(truth.noise) + len(aiding.measurements), n_updates, at)
+
+
+def aided_workload(path, sensor, aiding, *, dt_s, n_outputs: int, baro, by: str = "memory",
+                   what: str | None = None, scenario_name: str = "path", name: str = "dt_s"):
+    """The :class:`covana.workload.Workload` of an aided analysis at ``n_outputs`` output
+    times, its model step, and whether that step is the default set by the aiding's
+    highest rate (``(work, dt_s, by_rate)``), unchecked.
+
+    Parameters
+    ----------
+    path, sensor, aiding, baro
+        As :func:`covana.aided.closed_loop.analyse_aided`.
+    dt_s : float or None
+        The model step asked for (None: the analysis' default).
+    n_outputs : int
+    by : {"memory", "seconds"}
+        As :func:`covana.workload.aided_work`.
+    what, scenario_name : str
+        How the messages name the run and the trajectory.
+    name : str
+        How the messages name the model step.
+    """
+    from covana.lincov.propagate import default_model_step, is_stationary
+    from covana.workload import aided_work
+
+    moving = not is_stationary(path)
+    n = 9 if baro is None else 10
+    what = what or f"{n_outputs} output time{'s' if n_outputs != 1 else ''}"
+    dt, (nf, n_params, n_sources, n_updates, at) = aided_counts(path, sensor, aiding, dt_s, baro=baro, name=name)
+    text = (f"{what} with {n_updates} measurement update{'s' if n_updates != 1 else ''} of {aiding.name!r} "
+            f"over {path.duration_s:g} s of {scenario_name!r} at a {dt:g} s model step")
+    work = aided_work(text, path.duration_s, dt, n_outputs, n_updates, n_nav=n, n_filter=nf, n_params=n_params,
+                      n_sources=n_sources, n_events=len(at) + n_outputs, by=by,
+                      n_measurements=len(aiding.measurements))
+    return work, dt, dt_s is None and dt < default_model_step(path.duration_s, moving=moving)
+
+
+__all__ = ["aided_counts", "aided_workload"]
