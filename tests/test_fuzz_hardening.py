@@ -244,6 +244,56 @@ def test_the_aided_memory_counts_every_measurement_entry():
     assert many.bytes - one.bytes == pytest.approx(maps + chunk + updates + outputs, rel=1e-12)  # the formula
 
 
+def test_many_entries_split_the_chunk_with_the_same_numbers_and_the_bar_moves(monkeypatch):
+    """Six entries due together on a 60 s flight: with a small update budget per chunk the
+    engine cuts the chunk at the events (the progress is reported once per chunk), and the
+    covariances are the same to the bit (a chunk boundary only moves where a carried
+    interval is continued)."""
+    import covana.aided.engine as engine
+    from covana.aided.closed_loop import analyse_aided
+    from covana.nav.strapdown import BaroLoop
+    from covana.nav.trajectory import load_path
+    from covana.sensors.catalogue import load_sensor
+
+    path = load_path("flight").with_duration(60.0)
+    sensor = load_sensor("tactical-mems")
+    aiding = aiding_from_dict({"measurement": [{"type": "gnss_velocity", "sigma": "0.1 m/s", "rate": "1 Hz"}] * 5
+                               + [{"type": "gnss_position", "sigma": "2 m", "rate": "10 Hz", "tau": "60 s"}],
+                               "filter": {"estimate": ["gyro.bias", "accel.bias"]}})
+    runs = {}
+    for budget in (1 << 40, 200):
+        monkeypatch.setattr(engine, "_CHUNK_UPDATE_WORK", budget)
+        calls = []
+        a = analyse_aided(path, sensor, aiding, times_s=np.arange(0.0, 61.0, 10.0),
+                          baro=BaroLoop.at_path_start(path, 100.0), progress=lambda d, t: calls.append((d, t)))
+        runs[budget] = (a, calls)
+    (whole, one), (split, many) = runs[1 << 40], runs[200]
+    assert len(one) == 1 and len(many) > 30 and many[-1][0] == many[-1][1]
+    assert [d for d, _ in many] == sorted(d for d, _ in many)
+    np.testing.assert_array_equal(split.S, whole.S)
+    np.testing.assert_array_equal(split.P_noise, whole.P_noise)
+    np.testing.assert_array_equal(split.P_design, whole.P_design)
+
+
+def test_a_long_aided_run_says_its_estimate_before_it_starts(monkeypatch, tmp_path, capsys):
+    """The planning of many updates precedes the progress bar: a run estimated above
+    LONG_WORK_S says so in a note as it starts (none when it is refused)."""
+    import covana.app.case_check as case_check
+    from covana.app.cli import main
+
+    monkeypatch.setattr(case_check, "LONG_WORK_S", 0.0)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "a.toml").write_text(GNSS.replace("SIGMA", '"2 m"') + '[filter]\nestimate = ["gyro.bias"]\n')
+    assert main(["budget", "flight", "--imu", "fog-910", "--times", "60", "--aiding", "a.toml"]) == 0
+    err = capsys.readouterr().err
+    assert re.search(r"covana: note: 1 output time with 600 measurement updates of 'g' .*: about [0-9.]+ "
+                     r"(s|min) of work estimated", err), err
+    # refused later (an existing --checkpoint file): no note, the one error line
+    assert main(["validate", "stationary", "--imu", "fog-910", "--times", "60", "--rate-hz", "10", "--workers", "1",
+                 "--runs", "2", "--aiding", "a.toml", "--checkpoint", "a.toml"]) == 2
+    assert len(stderr_lines(capsys.readouterr().err)) == 1
+
+
 # --------------------------------------------------------------------------------------------
 # 3. Aiding keys: one range table, in the code and in docs/aiding.md
 # --------------------------------------------------------------------------------------------
