@@ -197,3 +197,34 @@ def test_budget_markdown_is_a_table_per_time_and_group(aided, spy, tmp_path, cap
     assert {t: sorted(qs) for t, qs in shown.items()} == {t: sorted(quantities) for t in times}  # each once
     # nothing but the tables, their headings and the blank lines between (not a 379-line list of records)
     assert len(text.splitlines()) <= sum(len(rows) + 2 + 3 for *_, rows in tables) + 3 * len(times) + 3
+
+
+def test_trade_and_allocate_json_are_exact(tmp_path):
+    """``trade --format json`` and ``allocate --format json`` keep every float of their
+    frames (they used pandas' ``to_json`` with 10 digits)."""
+    from covana.studies import allocate as al
+    from covana.studies import trade as tr
+
+    class _R:  # the fields report() reads, holding floats that 10 digits would round
+        pass
+
+    import pandas as pd
+
+    x = [1.0 / 3.0, 2.0 ** 0.5 * 1e-7, 12345.678901234567]
+    r = _R()
+    r.errors = pd.DataFrame({"quantity": ["horiz_m"] * 3, "value": x})
+    r.ranking = pd.DataFrame({"sensor": ["a", "b", "c"], "score": x})
+    r.sweeps = [pd.DataFrame({"sigma": x, "value": x[::-1]})]
+    doc = json.loads(tr.report(r, "json"))
+    assert [d["value"] for d in doc["errors"]] == x
+    assert [d["score"] for d in doc["ranking"]] == x
+    assert [d["value"] for d in doc["sweeps"][0]] == x[::-1]
+
+    r = _R()
+    r.sensor = type("S", (), {"name": "s"})()
+    r.label, r.method, r.status, r.cost, r.base_cost, r.met, r.tight = "s", "convex", "optimal", x[2], x[0], True, True
+    r.table = pd.DataFrame({"source": ["gyro.bias"] * 3, "sigma": x})
+    r.verification = pd.DataFrame({"value": x})
+    doc = json.loads(al.report(r, "json"))
+    assert [d["sigma"] for d in doc["allocation"]] == x
+    assert [d["value"] for d in doc["verification"]] == x

@@ -68,7 +68,7 @@ import numpy as np
 
 from covana.errors import CovanaValueError, choice_error
 from covana.sensors.catalogue import NOISE_TERMS as _NOISE_TERMS
-from covana.io import format_table
+from covana.io import format_table, json_records
 from covana.studies.measures import KAPPA, time_indices, variance_rows
 from covana.studies.reading import load_study
 from covana.studies.terms import is_stochastic, resolve_term, sensor_noise, with_isotropic, with_scaled
@@ -551,8 +551,8 @@ def report(result, fmt: str = "table") -> str:
     if fmt == "json":
         doc = {"sensor": result.sensor.name, "base": result.label, "method": result.method,
                "status": result.status, "cost": result.cost, "base_cost": result.base_cost,
-               "allocation": json.loads(result.table.to_json(orient="records", double_precision=10)),
-               "verification": (json.loads(result.verification.to_json(orient="records", double_precision=10))
+               "allocation": json.loads(json_records(result.table)),
+               "verification": (json.loads(json_records(result.verification))
                                 if result.verification is not None else None),
                "met": result.met, "tight": result.tight}
         return json.dumps(doc, indent=1) + "\n"

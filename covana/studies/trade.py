@@ -479,14 +479,14 @@ def save_figure(fig, path, *, flag: str = "--plot"):
 
 def report(result, fmt: str = "table") -> str:
     """The text of ``covana trade``."""
-    from covana.io import format_table
+    from covana.io import format_table, json_records
 
     if fmt == "csv":
         return format_table(result.errors, "csv")
     if fmt == "json":
-        doc = {"errors": json.loads(result.errors.to_json(orient="records", double_precision=10)),
-               "ranking": json.loads(result.ranking.to_json(orient="records", double_precision=10)),
-               "sweeps": [json.loads(s.to_json(orient="records", double_precision=10)) for s in result.sweeps]}
+        doc = {"errors": json.loads(json_records(result.errors)),
+               "ranking": json.loads(json_records(result.ranking)),
+               "sweeps": [json.loads(json_records(s)) for s in result.sweeps]}
         return json.dumps(doc, indent=1) + "\n"
     study = result.study
     out = []
