@@ -229,6 +229,55 @@ def test_listed_times_are_not_parsed_one_unit_at_a_time(monkeypatch):
         aiding_from_dict({"measurement": [{"type": "position_fix", "sigma": "5 m", "times": [1.0, 2.0, float("nan")]}]})
 
 
+def test_a_year_of_100_hz_gnss_is_counted_not_made(monkeypatch):
+    """366 days of GNSS at 100 Hz are 366 x 86400 x 100 = 3,162,240,000 updates: counted per
+    interval, never made as an array (25 GB: the estimate itself ran out of memory under
+    ulimit -v 8000000, or took 30 s for 30 days of ZUPTs)."""
+    from covana.aided.measurements.base import Schedule
+    from covana.aided.workload import aided_counts
+    from covana.nav.strapdown import BaroLoop
+    from covana.nav.trajectory import load_path
+    from covana.sensors.catalogue import load_sensor
+
+    def refuse_many(self, duration_s, **kw):
+        if self.rate_hz is not None and duration_s * self.rate_hz > 1e7:
+            raise AssertionError(f"{duration_s * self.rate_hz:g} times made to count them")
+        return real(self, duration_s, **kw)
+
+    real = Schedule.times
+    monkeypatch.setattr(Schedule, "times", refuse_many)
+    T = 366 * 86400.0
+    assert Schedule(rate_hz=100.0).count(T) == 3_162_240_000
+    # an outage of (1000, 2000] s and a during of [0, 1e6] s: 1e8 - 1e5 at 100 Hz
+    assert Schedule(rate_hz=100.0, during=((0.0, 1e6),), outages=((1000.0, 2000.0),)).count(T) == 100_000_000 - 100_000
+    path = load_path("stationary").with_duration(T)
+    aiding = aiding_from_dict({"measurement": [{"type": "gnss_position", "sigma": "2 m", "rate": "100 Hz"}]})
+    _, (_, _, _, n_updates, at) = aided_counts(path, load_sensor("fog-910"), aiding, None,
+                                               baro=BaroLoop.at_path_start(path, 100.0), name="--dt-s")
+    assert n_updates == 3_162_240_000 and at is None
+
+
+def test_the_interval_count_equals_the_schedule_made(monkeypatch):
+    """Schedule.count by intervals against the times made, on 300 random schedules (rates,
+    during and outage intervals), with the made-below threshold set to 0."""
+    import covana.aided.measurements.base as base
+
+    rng = np.random.default_rng(17)
+    monkeypatch.setattr(base, "COUNT_EXACTLY_BELOW", 0)
+    for _ in range(300):
+        T = float(rng.uniform(10.0, 2000.0))
+        rate = float(rng.choice([0.5, 1.0, 3.0, 7.3, 10.0, 100.0]))
+        a = np.sort(rng.uniform(0.0, T, 4))
+        o = np.sort(rng.uniform(0.0, T, 4))
+        if rng.random() < 0.4:  # ends on the schedule's own times: the edges of (a, b] and [a, b]
+            a, o = np.round(a * rate) / rate, np.round(o * rate) / rate
+        during = None if rng.random() < 0.4 else (((a[0], a[1]), (a[2], a[3])) if rng.random() < 0.5
+                                                  else ((a[0], a[3]), (a[1], a[2])))
+        outages = () if rng.random() < 0.4 else ((o[0], o[1]), (o[2], o[3]))
+        s = base.Schedule(rate_hz=rate, during=during, outages=outages)
+        assert s.count(T) == len(s.times(T)), (T, rate, during, outages)
+
+
 def test_the_aided_memory_counts_every_measurement_entry():
     """Each [[measurement]] is a joint source with maps of its own over every joint source
     (L, R: (M, Jt, 3, na)): 200 entries hold 200 x 203 x 48 floats more than one; and a short

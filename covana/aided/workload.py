@@ -16,14 +16,20 @@ import numpy as np
 def aided_counts(path, sensor, aiding, dt_s, *, baro, name: str):
     """The model step (:func:`covana.aided.closed_loop.aided_model`: the aided default at
     rest is at most 1 / the highest rate), checked, and (n_filter, n_params, n_sources,
-    n_updates, distinct update times) of an aided analysis."""
+    n_updates, distinct update times or None when there are too many to make) of an aided
+    analysis."""
     from covana.aided.closed_loop import aided_model
+
+    from covana.aided.measurements.base import COUNT_EXACTLY_BELOW
 
     truth, design, dt_s = aided_model(path, sensor, aiding, dt_s, baro, name=name)
     T = float(path.duration_s)
-    times = [m.schedule.times(T, where=m.where) for m in aiding.measurements]
-    n_updates = sum(len(t) for t in times)
-    at = np.unique(np.concatenate(times)) if times else np.zeros(0)
+    n_updates = sum(m.schedule.count(T, where=m.where) for m in aiding.measurements)
+    if n_updates <= COUNT_EXACTLY_BELOW:  # the distinct times (updates of several aids may coincide)
+        times = [m.schedule.times(T, where=m.where) for m in aiding.measurements]
+        at = np.unique(np.concatenate(times)) if times else np.zeros(0)
+    else:  # too many to make here (3.2e9 for a 366-day GNSS at 100 Hz): at most one event an update
+        at = None
     return dt_s, (design.n, truth.n_params, len(truth.noise) + len(aiding.measurements), n_updates, at)
 
 
@@ -57,7 +63,7 @@ def aided_workload(path, sensor, aiding, *, dt_s, n_outputs: int, baro, by: str 
     text = (f"{what} with {n_updates} measurement update{'s' if n_updates != 1 else ''} of {aiding.name!r} "
             f"over {path.duration_s:g} s of {scenario_name!r} at a {dt:g} s model step")
     work = aided_work(text, path.duration_s, dt, n_outputs, n_updates, n_nav=n, n_filter=nf, n_params=n_params,
-                      n_sources=n_sources, n_events=len(at) + n_outputs, by=by,
+                      n_sources=n_sources, n_events=None if at is None else len(at) + n_outputs, by=by,
                       n_measurements=len(aiding.measurements))
     return work, dt, dt_s is None and dt < default_model_step(path.duration_s, moving=moving)
 

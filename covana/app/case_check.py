@@ -154,7 +154,7 @@ def linearity_outputs(path, aiding, n_times: int) -> tuple[int, str]:
     grid = int(path.duration_s / (10.0 if is_stationary(path) else 1.0)) + 1
     if aiding is None:
         return grid + n_times, f"the linearity check ({grid} grid times)"
-    updates = sum(len(m.schedule.times(path.duration_s)) for m in aiding.measurements)
+    updates = sum(m.schedule.count(path.duration_s) for m in aiding.measurements)
     n = grid + n_times + 2 * updates
     return n, f"the linearity check ({grid} grid times, 2 x {updates} around the updates)"
 

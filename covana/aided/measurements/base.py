@@ -14,6 +14,7 @@ filter optimism (Gelb 1974, sec. 7.2; Maybeck 1979, sec. 6.8).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -56,11 +57,7 @@ class Schedule:
         lies outside the path.
         """
         T = float(duration_s)
-        for key, intervals in (("during", self.during or ()), ("outages", self.outages)):
-            for a, b in intervals:
-                if a < -TIME_TOL_S or b > T * (1 + 1e-12) + TIME_TOL_S:
-                    raise CovanaValueError(f"{where}.{key}: expected intervals within the path's 0..{T:g} s, "
-                                           f"found [{a:g}, {b:g}] s")
+        self._check_intervals(T, where)
         if self.times_s is not None:
             t = np.asarray(self.times_s, dtype=float)
             if t.size and (t.min() < 0.0 or t.max() > T * (1 + 1e-12) + TIME_TOL_S):
@@ -76,6 +73,54 @@ class Schedule:
         for a, b in self.outages:
             keep &= ~((t > a + TIME_TOL_S) & (t <= b + TIME_TOL_S))
         return np.unique(np.minimum(t[keep], T))
+
+
+    def _check_intervals(self, T: float, where: str) -> None:
+        for key, intervals in (("during", self.during or ()), ("outages", self.outages)):
+            for a, b in intervals:
+                if a < -TIME_TOL_S or b > T * (1 + 1e-12) + TIME_TOL_S:
+                    raise CovanaValueError(f"{where}.{key}: expected intervals within the path's 0..{T:g} s, "
+                                           f"found [{a:g}, {b:g}] s")
+
+    def count(self, duration_s: float, *, where: str = "measurement") -> int:
+        """How many measurements :meth:`times` gives over ``duration_s``, without making them
+        when there are many (a 366-day GNSS at 100 Hz is 3.2e9 times, 25 GB as an array):
+        counted per kept interval, exact but for a time on an interval's edge.
+
+        Raises CovanaValueError, as :meth:`times`, for an interval outside the path."""
+        T = float(duration_s)
+        if self.times_s is not None or T * self.rate_hz <= COUNT_EXACTLY_BELOW:
+            return int(len(self.times(T, where=where)))
+        self._check_intervals(T, where)
+        merged = []  # the during intervals (default: the path), merged: (lo, hi, lo excluded)
+        for a, b in sorted((max(0.0, a), min(T, b)) for a, b in (self.during or ((0.0, T),))):
+            if merged and a <= merged[-1][1]:
+                merged[-1] = (merged[-1][0], max(merged[-1][1], b), merged[-1][2])
+            else:
+                merged.append((a, b, False))
+        for a, b in self.outages:  # (a, b] removed
+            cut = []
+            for lo, hi, lo_open in merged:
+                if b < lo or a >= hi or (b == lo and lo_open):
+                    cut.append((lo, hi, lo_open))
+                    continue
+                if lo <= a:
+                    cut.append((lo, a, lo_open))
+                if b < hi:
+                    cut.append((b, hi, True))
+            merged = cut
+        r = float(self.rate_hz)
+        n = 0
+        for lo, hi, lo_open in merged:
+            k0 = max(1, math.floor(lo * r + 1e-6) + 1 if lo_open else math.ceil(lo * r - 1e-6))
+            k1 = math.floor(hi * r + 1e-6)
+            n += max(0, k1 - k0 + 1)
+        return int(n)
+
+
+#: Schedules of at most this many periodic times are counted by making them
+#: (:meth:`Schedule.count`); longer ones interval by interval.
+COUNT_EXACTLY_BELOW = 5_000_000
 
 
 @dataclass(frozen=True)
