@@ -20,7 +20,10 @@ sample ``O`` of the navigator, in 8-byte floats::
 with B the runs a worker call navigates together (a batch of chunks), n the
 runs of one chunk.  :func:`plan` picks the largest batch (and, unless the
 number of processes was given, the most processes) that fits the memory
-allowed (:func:`covana.workload.memory_limit`); a campaign that cannot fit
+allowed (:func:`covana.workload.memory_limit`: the least of half the machine's
+available memory, half the cgroup's headroom and three quarters of the
+address-space headroom, RLIMIT_AS; every worker process inherits that limit on
+its own, so a plan that holds all of them within it is on the safe side); a campaign that cannot fit
 even one chunk in one process is refused by :func:`covana.workload.check` with
 one line.
 """
