@@ -180,7 +180,7 @@ def test_refused_up_front_under_a_lowered_rlimit_as(tmp_path, argv):
     assert sorted(os.listdir(tmp_path)) == ["study.toml", "z.toml"]
 
 
-def test_a_study_is_checked_before_its_first_analysis(monkeypatch, tmp_path):
+def test_a_study_is_checked_before_its_first_analysis(monkeypatch, tmp_path, capsys):
     """Every (scenario, sensor) analysis of a study is estimated before the first runs: the
     study refuses its second sensor's aided run without analysing the first."""
     import covana.aided.closed_loop as closed_loop
@@ -199,7 +199,9 @@ def test_a_study_is_checked_before_its_first_analysis(monkeypatch, tmp_path):
         raise AssertionError("an analysis ran before the study's workload was checked")
 
     monkeypatch.setattr(closed_loop, "analyse_aided", no_analysis)
-    assert main(["trade", "study.toml"]) == 2
+    for command in ("trade", "check", "report"):  # allocate: the same Study.check_workloads
+        assert main([command, "study.toml", *(["--out", str(tmp_path / "r")] if command == "report" else [])]) == 2
+        assert "GiB" in capsys.readouterr().err, command  # refused for its memory, not for another reason
 
 
 # --------------------------------------------------------------------------------------------

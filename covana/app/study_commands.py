@@ -91,10 +91,7 @@ def cmd_report(args) -> int:
     else:
         if args.quick:
             raise CovanaValueError("--quick: only for the paper's report (no STUDY.toml)")
-        from covana.studies.study import load_study
-
-        load_study(args.study).check_workloads()  # every analysis estimated before the first runs
-        out = study_report(args.study, args.out, progress=True)
+        out = study_report(args.study, args.out, progress=True)  # checks every analysis' workload first
     print(f"wrote {out / 'index.html'} and {out / 'README.md'}")
     return 0
 

@@ -104,6 +104,9 @@ def study_document(study_file, *, progress: bool = True) -> ReportDocument:
 
     t_start = time.perf_counter()
     study = _load_study(study_file)
+    check_workloads = getattr(study, "check_workloads", None)  # a covana Study; a duck-typed object has none
+    if check_workloads is not None:
+        check_workloads()  # every analysis estimated before the first runs, as trade/check/allocate do
     name = str(getattr(study, "name", None) or Path(study_file).stem)
     scenarios, sensors, times = _study_items(study)
     tau = getattr(study, "baro_tau_s", 100.0)
