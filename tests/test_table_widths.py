@@ -143,3 +143,22 @@ def test_a_column_wider_than_the_terminal_prints_whole():
     blocks = text.rstrip("\n").split("\n\n")
     assert len(blocks) == 3 and long in blocks[1]
     assert max(len(s) for s in blocks[0].splitlines() + blocks[2].splitlines()) <= 40
+
+
+def test_notes_wrap_on_a_terminal_and_stay_one_line_in_a_pipe(monkeypatch, capsys):
+    """A long note (the filter's unmodelled terms: 441 characters) fits COLUMNS on a terminal,
+    every word kept, and stays one line for a program reading a pipe."""
+    import sys
+
+    from covana.app.analysis_commands import note
+
+    text = " ".join(f"word{i}" for i in range(80))
+    monkeypatch.setenv("COLUMNS", "80")
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    note(text)
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) > 1 and all(len(x) <= 80 for x in lines)
+    assert " ".join(x.strip() for x in lines) == f"covana: note: {text}"
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False)
+    note(text)
+    assert capsys.readouterr().err == f"covana: note: {text}\n"

@@ -34,8 +34,11 @@ def _limits(args):
 
 
 def note(text: str) -> None:
-    """One line on stderr that explains a result (``covana: note: ...``)."""
-    print(f"covana: note: {text}", file=sys.stderr)
+    """A note on stderr that explains a result (``covana: note: ...``): one line where stderr
+    is a pipe or a file (for programs), wrapped to the terminal's width with a hanging indent
+    where it is a terminal (for people)."""
+    line = f"covana: note: {text}"
+    print(fill(line, hanging=2) if sys.stderr.isatty() else line, file=sys.stderr)
 
 
 def trajectory_table(path, rate_hz: float):
