@@ -185,6 +185,7 @@ async def _edit_in_browser(ws_url: str, key: str, value: str, out: Path, timeout
         return before, after
 
 
+@pytest.mark.slow  # the served page driven in Chromium (about 25 s); the default run keeps the editor's AppTest tests and test_gui_sensor_state's browser test
 @needs_chromium
 def test_the_served_page_edits_a_sensor_in_a_browser(tmp_path):
     """Headless chromium types a gyro bias x of 30 deg/h into the served page's editor: the

@@ -263,6 +263,7 @@ def test_checkpoint_folder_must_be_a_checkpoint(tmp_path):
 
 
 # -- a Dask worker killed half-way ------------------------------------------------------------
+@pytest.mark.slow  # a Dask cluster with a worker killed half-way (about 35 s, 60 s in CI); the default run keeps Dask equals local (test_montecarlo, test_aiding_file)
 def test_dask_campaign_survives_a_killed_worker():
     """2 worker processes of 1 thread; 4 tasks of ~1-2 s each.  Once the first task is done,
     the worker running another task is killed (SIGKILL by its PID).  The scheduler notices,
