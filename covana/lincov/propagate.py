@@ -45,8 +45,9 @@ from covana.lincov.error_model import BARO_STATE, INS_STATES, F_matrix, G_matrix
 from covana.errors import CovanaValueError
 from covana.nav.imu import inverse_mechanization
 from covana.nav.frames import euler_defined
-from covana.lincov.recursion import (affine_history, affine_recursion, congruence_history,
-                                     shaped_covariance_recursion)
+from covana.lincov.recursion import affine_history, affine_recursion, shaped_covariance_recursion
+from covana.lincov.lti import (affine_step, covariance_step, power, rest_maps, rest_noise_sources,
+                               rest_noise_total)
 from covana.lincov.shaping import shaped_noise_terms, white_noise_terms
 from covana.sensors.sources import SourceSet, euler_error_matrix
 from covana.units import ARCSEC
@@ -496,171 +497,10 @@ def _noise_P0(noise, n):
     return P0
 
 
-def _affine_step(A, x, d):
-    """x -> A x + d (the sensitivity recursion)."""
-    return A @ x + d
-
-
-def _covariance_step(A, x, d):
-    """P -> A P A^T + d (the covariance recursion)."""
-    return A @ x @ np.swapaxes(A, -1, -2) + d
-
-
-def _power(Phi, D, m: int, step):
-    """The map x -> step(Phi, x, D) applied m times, as one map (A, b), by squaring."""
-    A = np.broadcast_to(np.eye(Phi.shape[-1]), Phi.shape).copy()
-    b = np.zeros_like(D)
-    Pb, Db = Phi, D
-    while m:
-        if m & 1:
-            A, b = Pb @ A, step(Pb, b, Db)
-        m >>= 1
-        if m:
-            Pb, Db = Pb @ Pb, step(Pb, Db, Db)
-    return A, b
-
-
 #: A history at rest with at least this many output times, evenly spaced on a uniform
 #: model grid, takes the time-invariant path (:func:`_rest_history`); fewer are walked by
 #: the general loop above.
 REST_HISTORY_MIN_OUTPUTS = 128
-
-
-#: Largest m n k of one matrix product in the history at rest: OpenBLAS runs a product
-#: below 2^18 multiply-adds on one thread and spreads larger ones over its threads, which
-#: made these thin, memory-bound products 5 to 20 times slower on a loaded 2-core machine
-#: (measured for issue 17); the products are cut into row blocks below it.
-_GEMM_MNK = 2**18
-
-
-def _matmul_rows(X, W, out):
-    """out = X @ W for a 2-D X (rows, k) and W (k, n), in row blocks of fewer than
-    `_GEMM_MNK` multiply-adds (``out`` may be a strided view)."""
-    rows = max(1, _GEMM_MNK // max(1, W.shape[0] * W.shape[1]))
-    for a in range(0, X.shape[0], rows):
-        np.matmul(X[a:a + rows], W, out=out[a:a + rows])
-    return out
-
-
-def _column_history(Mt, d, z0, K: int):
-    """Rows z_c(0 .. K) of z_c(k + 1) = M_c z_c(k) + d_c for a stack of columns c, written
-    as rows (z^T <- z^T M_c^T + d_c^T; Mt (R, m, m) holds the M_c^T, d and z0 (R, m)),
-    shape (R, K + 1, m).
-
-    By doubling: z_{j+B} = M^B z_j + c_B for j < B, c_B = sum_{i<B} M^i d, with
-    (M^{2B}, c_{2B}) = (M^B M^B, M^B c_B + c_B) as in :func:`_power`: log2(K) levels of
-    one batched product each, instead of K dependent steps."""
-    R, m = z0.shape
-    out = np.empty((R, K + 1, m))
-    out[:, 0] = z0
-    Mb, db = Mt, d[:, None, :]
-    B = 1
-    while B <= K:
-        nb = min(B, K + 1 - B)
-        blk = out[:, B:B + nb]
-        for c in range(R):
-            _matmul_rows(out[c, :nb], Mb[c], blk[c])
-        blk += db
-        if 2 * B <= K:
-            Mb, db = Mb @ Mb, db @ Mb + db
-        B *= 2
-    return out
-
-
-def _covariance_history(M, Q, P0, K: int):
-    """P_0 .. P_K of P_{k+1} = M P_k M^T + Q (symmetric Q, P0), shape (K + 1, m, m), by
-    doubling as :func:`_column_history` (P_{j+B} = M^B P_j M^{B T} + W_B); each level's M^B P M^{B T} is two matrix
-    products over the whole block (P M^T, then (P M^T)^T M^T = M P M^T), symmetrised."""
-    m = M.shape[0]
-    out = np.empty((K + 1, m, m))
-    out[0] = P0
-    Mb, Qb = M, Q
-    B = 1
-    while B <= K:
-        nb = min(B, K + 1 - B)
-        X = _matmul_rows(out[:nb].reshape(nb * m, m), Mb.T, np.empty((nb * m, m))).reshape(nb, m, m)
-        Y = _matmul_rows(np.swapaxes(X, 1, 2).reshape(nb * m, m), Mb.T, np.empty((nb * m, m))).reshape(nb, m, m)
-        out[B:B + nb] = 0.5 * (Y + np.swapaxes(Y, 1, 2)) + Qb
-        if 2 * B <= K:
-            Mb, Qb = Mb @ Mb, _covariance_step(Mb, Qb, Qb)
-        B *= 2
-    return out
-
-
-def _rest_maps(noise, Phia, Qda, n: int, m: int):
-    """Each noise source's map over an output interval of m identical model steps:
-    (M, Q) of P -> M P M^T + Q, over its own states (n, or n + r with its filter states)."""
-    maps = []
-    for j, src in enumerate(noise):
-        na = n + (0 if src.model == "white" else src.n_states)
-        M, Q = _power(Phia[j, :na, :na], Qda[j, :na, :na], m, _covariance_step)
-        maps.append((M, 0.5 * (Q + Q.T)))
-    return maps
-
-
-def _rest_noise_total(noise, maps, P0, K: int):
-    """sum_j P_j at the K + 1 output times, (K + 1, n, n), without forming each P_j.
-
-    A source with filter states e (r channels, one scale a = exp(-beta h) of the interval
-    for all of them) has M = [[Phi, Gamma], [0, a I]], and its blocks obey (as in
-    `covana.lincov.recursion`)::
-
-        Pxx' = Phi Pxx Phi^T + U Gamma^T + Gamma U^T + Qxx,   U = Phi Pxe + Gamma Pee / 2
-        Pxe' = a (Phi Pxe + Gamma Pee) + Qxe,                  Pee' = a^2 Pee + Qee
-
-    Pxe and Pee are column by column an affine recursion of their own (doubled over all
-    times at once), and the sum of the Pxx over the sources is then one recursion
-    N' = Phi N Phi^T + sum_j (U_j Gamma_j^T + Gamma_j U_j^T + Qxx_j) of n x n matrices.
-    Phi is the INS block of every source's M: the same step exponential of F, and the same
-    m-th power (a source's Van Loan block gives it, not the sensitivities' exponential, which
-    may differ in the last digits: the sum stays that of the per-source P_j).
-    """
-    n = P0.shape[1] - 3
-    Phi = maps[0][0][:n, :n]
-    Qxx = np.zeros((n, n))
-    Mt, d, z0, G = [], [], [], []
-    for j, (src, (M, Q)) in enumerate(zip(noise, maps)):
-        Qxx += Q[:n, :n]
-        if src.model == "white":
-            continue
-        a = M[n, n]
-        for c in range(src.n_states):
-            Mc = np.zeros((n + 1, n + 1))
-            Mc[:n, :n] = a * M[:n, :n]
-            Mc[:n, n] = a * M[:n, n + c]
-            Mc[n, n] = a * a
-            Mt.append(Mc.T)
-            d.append(np.append(Q[:n, n + c], Q[n + c, n + c]))
-            z0.append(np.append(np.zeros(n), P0[j, n + c, n + c]))
-            G.append(M[:n, n + c])
-    if G:
-        Z = _column_history(np.array(Mt), np.array(d), np.array(z0), K - 1)  # (R, K, n + 1): [Pxe_c, Pee_c]
-        G = np.array(G)  # (R, n): gamma_c, the columns of the sources' Gamma
-        R = len(G)
-        # sum_c (U_c gamma_c^T + gamma_c U_c^T) = Phi E + E^T Phi^T + D, with E = sum_c Pxe_c gamma_c^T
-        # and D = sum_c Pee_c gamma_c gamma_c^T: E and D are products over the columns c (E's
-        # rows are those of Z: the last, sum_c Pee_c gamma_c, goes unused), Phi E is formed
-        # in the compiled recursion
-        E = _matmul_rows(Z.reshape(R, K * (n + 1)).T, G, np.empty((K * (n + 1), n))).reshape(K, n + 1, n)[:, :n]
-        GG = (G[:, :, None] * G[:, None, :]).reshape(R, n * n)
-        D = _matmul_rows(Z[:, :, n].T, GG, np.empty((K, n * n))).reshape(K, n, n)
-        D += Qxx
-    else:
-        E = np.zeros((K, n, n))
-        D = np.broadcast_to(Qxx, (K, n, n))
-    out = np.empty((K + 1, n, n))
-    out[0] = 0.0
-    congruence_history(np.ascontiguousarray(Phi), np.ascontiguousarray(E), np.ascontiguousarray(D), out)
-    return out
-
-
-def _rest_noise_sources(noise, maps, P0, n: int, K: int):
-    """Each source's P_j at the K + 1 output times, (K + 1, J, n, n)."""
-    out = np.empty((K + 1, len(noise), n, n))
-    for j, (M, Q) in enumerate(maps):
-        na = M.shape[0]
-        out[:, j] = _covariance_history(M, Q, P0[j, :na, :na], K)[:, :n, :n]
-    return out
 
 
 class RestAnalysis(Analysis):
@@ -709,7 +549,7 @@ def _rest_history(path, sources, baro, earth, grid, m: int, n_out: int, order, S
     the step's maps, by squaring as the general loop's runs are).  The outputs are then a
     time-invariant recursion of one n x n map, walked output to output in compiled code
     (the sensitivities: `covana.lincov.recursion.affine_history`; the noise sources'
-    sum: :func:`_rest_noise_total`) instead of by the chunked step loop.
+    sum: :func:`rest_noise_total`) instead of by the chunked step loop.
     """
     noise = sources.noise
     K = len(grid) - 1
@@ -718,7 +558,7 @@ def _rest_history(path, sources, baro, earth, grid, m: int, n_out: int, order, S
     dt = grid[1:2] - grid[0:1]
     d = van_loan(F, dt, B=np.eye(n)[None])
     n_expm = d.n_expm
-    A, b = _power(d.Phi[0], d.Gamma[0] @ GB[0], m, _affine_step)
+    A, b = power(d.Phi[0], d.Gamma[0] @ GB[0], m, affine_step)
     b_src = np.empty_like(b)
     b_src[:, order] = b  # back in the sources' order
     S = np.empty((n_out,) + S0.shape)
@@ -729,12 +569,12 @@ def _rest_history(path, sources, baro, earth, grid, m: int, n_out: int, order, S
     if J:
         Phia, Qda, k_expm = _noise_augmented(noise, F, Gm, dt, np.array([0]))
         n_expm += k_expm
-        maps = _rest_maps(noise, Phia[0], Qda[0], n, m)
-        total = _rest_noise_total(noise, maps, P0, n_out - 1)
+        maps = rest_maps(noise, Phia[0], Qda[0], n, m)
+        total = rest_noise_total(noise, maps, P0, n_out - 1)
     else:
         maps, total = [], np.zeros((n_out, n, n))
     if not (np.all(np.isfinite(S)) and np.all(np.isfinite(total))):
-        P_out = _rest_noise_sources(noise, maps, P0, n, n_out - 1)
+        P_out = rest_noise_sources(noise, maps, P0, n, n_out - 1)
         _check_finite_result(noise, S, P_out, float(path.duration_s), dt_s)
     if progress is not None:
         progress(K, K)
@@ -742,7 +582,7 @@ def _rest_history(path, sources, baro, earth, grid, m: int, n_out: int, order, S
     ref_out = path.evaluate(times)
     H = output_map(ref_out, n, earth=earth)
     a = RestAnalysis(time_s=times, sources=sources, S=S,
-                     P_noise=lambda: _rest_noise_sources(noise, maps, P0, n, n_out - 1), H=H, states=states,
+                     P_noise=lambda: rest_noise_sources(noise, maps, P0, n, n_out - 1), H=H, states=states,
                      reference=ref_out,
                      info={"n_steps": K, "n_expm": n_expm, "dt_s": dt_s, "baro": baro, "rest_history": m})
     a.__dict__["_noise_sum"] = total
@@ -890,15 +730,15 @@ def analyse(path, sensor, *, times_s=None, dt_s: float | None = None, baro="defa
                 D = Psi[starts] @ GB[starts]  # the input over each run's step
                 for r, (i, e) in enumerate(zip(starts, ends)):
                     if e - i == 1:
-                        S = _affine_step(Phi[i], S, D[r])
+                        S = affine_step(Phi[i], S, D[r])
                         if J:
-                            Pj = _covariance_step(Phia[i], Pj, Qda[i])
+                            Pj = covariance_step(Phia[i], Pj, Qda[i])
                     else:
-                        A, b = _power(Phi[i], D[r], e - i, _affine_step)
-                        S = _affine_step(A, S, b)
+                        A, b = power(Phi[i], D[r], e - i, affine_step)
+                        S = affine_step(A, S, b)
                         if J:
-                            A, Q = _power(Phia[i], Qda[i], e - i, _covariance_step)
-                            Pj = _covariance_step(A, Pj, Q)
+                            A, Q = power(Phia[i], Qda[i], e - i, covariance_step)
+                            Pj = covariance_step(A, Pj, Q)
                     record(c0 + e)
             else:
                 # every step differs (a manoeuvring vehicle): compiled sequential recursions,
