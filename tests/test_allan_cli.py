@@ -214,7 +214,10 @@ def test_fit_table_fits_the_terminal_and_shows_no_none(tmp_path, monkeypatch, ca
     monkeypatch.setenv("COLUMNS", str(columns))
     assert main(["allan", "--fit", str(_log(tmp_path)), "--out", str(tmp_path / "f.toml")]) == 0
     out = capsys.readouterr().out
-    assert max(len(line) for line in out.splitlines()) <= columns
+    # "wrote <path>" prints the path whole (to be copied), however long pytest's tmp_path is
+    # (pytest-xdist adds popen-gw0/); every other line fits
+    wide = [ln for ln in out.splitlines() if len(ln) > columns and not ln.startswith("wrote ")]
+    assert not wide, wide
     assert "None" not in out and "nan" not in out
     assert "up to" in out and "not resolved" in out  # the white-only log's rrw: its bound and why
 

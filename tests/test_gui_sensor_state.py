@@ -38,6 +38,9 @@ from covana.sensors.catalogue import load_sensor
 pytest.importorskip("streamlit.testing.v1")
 TIMES = [150.0, 300.0, 600.0]  # the page's default output times on the 600 s flight
 LABEL = "horizontal DRMS (m) at 600 s"
+# the Budget tab's share chart: Vega draws it after Streamlit has stopped running (on a slow
+# machine, seconds later), so a step is read once its title is on the page too
+CHART = "percent of the variance of horiz_m at 600 s"
 ROOT = Path(__file__).resolve().parents[1]
 # The page and this test call the same library functions on equal inputs: only float rounding
 # may differ (1e-9 relative: far above it, far below any physical change).
@@ -250,13 +253,15 @@ async def _steps(ws_url: str, between: str, out: Path, timeout_s: float) -> dict
                         mobile=False)
         states["dtg-t100"] = await page.settled(lambda s: LABEL in s["text"])
         await _choose(page, "sensor", "tactical-mems")
-        states["tactical-mems"] = await page.settled(lambda s: "tactical-mems" in s["text"] and LABEL in s["text"])
+        states["tactical-mems"] = await page.settled(
+            lambda s: "tactical-mems" in s["text"] and LABEL in s["text"] and CHART in s["text"])
         await page.screenshot(out / "1-tactical-mems.png")
         await _choose(page, "scenario", between)
         states[between] = await page.settled(lambda s: f"on {between}" in s["text"])
         await page.screenshot(out / f"2-{between}.png")
         await _choose(page, "scenario", "flight")
-        states["flight"] = await page.settled(lambda s: "on flight" in s["text"] and LABEL in s["text"])
+        states["flight"] = await page.settled(
+            lambda s: "on flight" in s["text"] and LABEL in s["text"] and CHART in s["text"])
         await page.screenshot(out / "3-flight-again.png")
         await page.click(await page.until(centre_of(tab_js("Sensor editor"))))
         await asyncio.sleep(1.5)
@@ -267,7 +272,7 @@ async def _steps(ws_url: str, between: str, out: Path, timeout_s: float) -> dict
 
 def _sources_in_chart(text: str) -> list:
     """The source labels of the Budget tab's share chart, as the page's text lists them."""
-    part = text.split("percent of the variance of horiz_m at 600 s", 1)[1].split("budget as CSV", 1)[0]
+    part = text.split(CHART, 1)[1].split("budget as CSV", 1)[0]
     return [line.strip() for line in part.splitlines() if line.strip()]
 
 
