@@ -341,7 +341,7 @@ def test_trajectory_container(flight):
 
 
 def test_scenario_overrides():
-    assert set(SCENARIOS) == {"stationary", "flight", "ballistic"}
+    assert set(SCENARIOS) == {"stationary", "flight", "ballistic", "drive"}
     p = scenario("flight", accel_g="0.3 g", duration_s=500)
     assert p.duration_s == 500
     assert np.linalg.norm(p.evaluate([49.0]).v_n) == pytest.approx(0.3 * G0_MPS2 * 48, abs=1e-6)
@@ -349,7 +349,7 @@ def test_scenario_overrides():
     assert b.evaluate([63.0]).v_n[0, 1] > 1000  # pitched over to the east
     with pytest.raises(CovanaValueError, match="accel_gg.*valid choices"):
         scenario("flight", accel_gg=0.3)
-    with pytest.raises(CovanaValueError, match="name.*ballistic, flight, stationary"):
+    with pytest.raises(CovanaValueError, match="name.*ballistic, drive, flight, stationary"):
         scenario("fligth")
 
 

@@ -23,8 +23,8 @@ derivative is the ODE's right-hand side at that state, so
 
 Two kinds of motion are integrated:
 
-*Path segments* (hold, accelerate, climb, level_off, turn, roll, pitch_over)
-fly a kinematic path whose state is (L, lambda, h, V, gamma, chi): speed,
+*Path segments* (hold, accelerate, climb, level_off, turn, roll, pitch_over,
+road_turn, stop) fly a kinematic path whose state is (L, lambda, h, V, gamma, chi): speed,
 flight-path angle and track.  The velocity is
 ``v_n = V [cos g cos chi, cos g sin chi, -sin g]`` and the attitude follows
 the velocity: yaw = track, pitch = flight-path angle, roll = bank.  Turns are
@@ -36,6 +36,11 @@ which is g tan(bank) / V in a level turn: the body-y specific force is then
 zero apart from the Coriolis and transport terms of eq. 9,
 ``(2 omega_ie_n + omega_en_n) x v_n``, at most 2 Omega V + V^2/R (about
 3.5 mg at 190 m/s), which a straight track on the rotating Earth also needs.
+A road vehicle's turn (``road_turn``) is unbanked: the bank stays zero and the
+track rate is commanded instead, ``chi-dot = V cos g / R``, so the centripetal
+acceleration V^2 / R loads the body y axis (``a_b = omega_nb_b x v_b``) and the
+velocity stays along body x: ``C_bn v_n = [V, 0, 0]`` at every instant, the
+non-holonomic constraint of a wheeled vehicle that does not slip.
 
 *Boost* segments integrate the navigation equation (eq. 9,
 :meth:`covana.nav.earth.Ellipsoid.velocity_rate_n`) with a thrust specific force
@@ -53,7 +58,7 @@ Every commanded quantity changes with the quintic smootherstep
 s(x) = 10 x^3 - 15 x^4 + 6 x^5 (s' and s'' vanish at both ends):
 
 * rates that ramp (along-track acceleration, flight-path-angle rate of a
-  pitch-over, the boost's pitch rate) follow a trapezoid whose ramps are
+  pitch-over, a road turn's track rate, the boost's pitch rate) follow a trapezoid whose ramps are
   smootherstep; the ramps keep the area: ``accelerate`` at a for duration_s
   gains exactly a * duration_s of speed and lasts ``duration_s + ramp_s``
   (half a ramp at each end is added);
@@ -108,6 +113,19 @@ numbered from 0 in error messages (``segment[3].duration_s``).
     from 0 to ``pitch_rate_deg_s`` over ``pitch_onset_s`` centred on
     ``pitch_over_at_s``, so the pitch at time t > onset is exactly
     ``pitch0 + rate (t - pitch_over_at_s)``.
+``road_turn`` :class:`RoadTurn` (``heading_change_deg``, ``radius_m`` or ``rate_deg_s``, ``ramp_s`` = 2)
+    An unbanked turn at the current speed: the track rate V_h / R (V_h the
+    horizontal speed; or ``rate_deg_s``) ramps in and out by smootherstep
+    over ``ramp_s``, and the hold between is solved so the heading change is
+    exact (it lasts |heading change| / rate + ramp_s).  ``radius_m`` and
+    ``rate_deg_s`` are magnitudes: the side is the sign of the heading change.
+    When the ramps alone would overshoot, the rate is lowered (no hold).  Roll
+    stays zero; needs speed and an unbanked vehicle.
+``stop`` :class:`Stop` (``decel_mps2`` or ``decel_g``, ``ramp_s`` = 2, ``hold_s`` = 0)
+    Brake to rest at the deceleration (a magnitude): the braking time V / a
+    is solved from the current speed, the deceleration ramped in and out over
+    ``ramp_s`` (at most the braking time) as in ``accelerate``, so the stop
+    lasts V / a + ramp_s; then stand for ``hold_s``.
 ``csv`` (TOML only, ``file``; the only segment, no ``[start]``)
     The user's time series, see :func:`path_from_csv`.
 
@@ -131,9 +149,9 @@ the built-in scenarios.
 
 Built-in scenarios (:data:`SCENARIOS`, :func:`scenario`)
 --------------------------------------------------------
-Section V of Hong, Kwon & Kwon (2000), with the corrections of
-``shared/docs/equations.md``; every number is an override of
-:func:`scenario` (see :data:`SCENARIO_DEFAULTS`).
+The first three are section V of Hong, Kwon & Kwon (2000), with the
+corrections of ``shared/docs/equations.md``; ``drive`` is a car's.  Every
+number is an override of :func:`scenario` (see :data:`SCENARIO_DEFAULTS`).
 
 ``stationary``
     36 deg N, 126 deg E, 0 m, level, heading north, 41 h.
@@ -148,6 +166,18 @@ Section V of Hong, Kwon & Kwon (2000), with the corrections of
     up), heading north: 6 s vertical rise, then a pitch-over at 1.4 deg/s to
     10.2 deg at burn-out; thrust 130 kN, 5900 kg at ignition, 3700 kg of
     propellant, so the axial specific force rises from 2.25 g to 6.0 g.
+``drive``
+    1200 s by car on a flat road at 45 deg N, 7 deg E, 200 m, from rest heading
+    north: 10 s at rest, town at 13 m/s (1.5 m/s^2, 2 s ramps) with a right and
+    a left 90 deg turn (slowed to 7 m/s, radius 20 m, 0.25 g), a stop at 2 m/s^2
+    held 20 s, a roundabout (45 deg right, 270 deg left, 45 deg right, radius
+    20 m), the road at 25 m/s with a 30 deg bend (radius 400 m), a straight
+    tunnel of 120 s at 25 m/s (``path.info["tunnel_s"]``, its start and end on
+    the path's clock: 468.1 to 588.1 s with the defaults), the road on (it takes up whatever
+    ``duration_s`` leaves), bends of -45 and 60 deg, back to town, a right
+    turn and a final stop held 30 s.  Roll and pitch are zero throughout and
+    the body-frame velocity is (V, 0, 0).  ``path.info["stops"]`` and
+    ``path.info["road_turns"]`` list what each stop and turn solved.
 
 Physical limits
 ---------------
@@ -185,12 +215,12 @@ from covana.nav.trajectory.files import load_path, path_from_csv
 from covana.nav.trajectory.path import CSV_COLUMNS, Path, Trajectory, build_path  # noqa: F401 (CSV_COLUMNS)
 from covana.nav.trajectory.pieces import POLE_LIMIT_RAD, RTOL  # noqa: F401 (module constants, as before)
 from covana.nav.trajectory.scenarios import SCENARIO_DEFAULTS, SCENARIOS, scenario
-from covana.nav.trajectory.segments import (SEGMENT_KINDS, Accelerate, Boost, Climb, Hold, LevelOff, PitchOver, Roll,
-                                            Start, Turn)
+from covana.nav.trajectory.segments import (SEGMENT_KINDS, Accelerate, Boost, Climb, Hold, LevelOff, PitchOver, RoadTurn,
+                                            Roll, Start, Stop, Turn)
 from covana.nav.trajectory.shapes import smootherstep
 
 __all__ = [
     "Trajectory", "Path", "Start", "Hold", "Accelerate", "Climb", "LevelOff", "Turn", "Roll",
-    "PitchOver", "Boost", "SEGMENT_KINDS", "SCENARIOS", "SCENARIO_DEFAULTS", "build_path",
+    "PitchOver", "Boost", "RoadTurn", "Stop", "SEGMENT_KINDS", "SCENARIOS", "SCENARIO_DEFAULTS", "build_path",
     "scenario", "load_path", "path_from_csv", "smootherstep",
 ]

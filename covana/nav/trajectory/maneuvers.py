@@ -18,8 +18,8 @@ from covana.nav.earth import Ellipsoid
 from covana.nav.limits import check_height_m, check_latitude_deg, check_speed_mps
 from covana.nav.trajectory.pieces import (_CoastPiece, _KinPiece, _Piece, _State, _StaticPiece, _ThrustPiece,
                                           _specific_force_b)
-from covana.nav.trajectory.segments import (Accelerate, Boost, Climb, Hold, LevelOff, PitchOver, Roll, Start, Turn,
-                                            _nonnegative, _positive)
+from covana.nav.trajectory.segments import (Accelerate, Boost, Climb, Hold, LevelOff, PitchOver, RoadTurn, Roll, Start,
+                                            Stop, Turn, _nonnegative, _positive)
 from covana.nav.trajectory.shapes import _blend_rate, _blend_value, _cols, _const, _wrap, smootherstep
 from covana.units import DEG, G0_MPS2
 
@@ -108,10 +108,15 @@ def _c_accelerate(b, seg: Accelerate, st, where):
         raise CovanaValueError(
             f"{where} (accelerate): cannot leave rest banked at {st.roll / DEG:g} deg; roll level first"
         )
-    st = b.add(_KinPiece(st, r, vdot=_blend_value(0.0, a, r), earth=b.earth, label="accelerate.ramp_up"))
+    return _along_track(b, st, a, T, r, "accelerate")
+
+
+def _along_track(b, st, a, T, r, label):
+    """Along-track acceleration a for an equivalent T, ramped in and out over r (lasts T + r)."""
+    st = b.add(_KinPiece(st, r, vdot=_blend_value(0.0, a, r), earth=b.earth, label=f"{label}.ramp_up"))
     if T > r:
-        st = b.add(_KinPiece(st, T - r, vdot=_const(a), earth=b.earth, label="accelerate"))
-    return b.add(_KinPiece(st, r, vdot=_blend_value(a, 0.0, r), earth=b.earth, label="accelerate.ramp_down"))
+        st = b.add(_KinPiece(st, T - r, vdot=_const(a), earth=b.earth, label=label))
+    return b.add(_KinPiece(st, r, vdot=_blend_value(a, 0.0, r), earth=b.earth, label=f"{label}.ramp_down"))
 
 
 def _gamma_transition(b, st, target, T, where, kind, label):
@@ -179,17 +184,22 @@ def _c_pitch_over(b, seg: PitchOver, st, where):
     return b.add(_KinPiece(st, o, gdot=_blend_value(r, 0.0, o), earth=b.earth, label="pitch_over.end"))
 
 
+def _heading_change(deg, where):
+    """A turn's heading change (rad): nonzero, at most MAX_TURN_DEG."""
+    if deg == 0.0:
+        raise CovanaValueError(f"{where}.heading_change_deg: expected a nonzero heading change, found 0")
+    if not abs(deg) <= MAX_TURN_DEG:
+        raise CovanaValueError(
+            f"{where}.heading_change_deg: expected at most {MAX_TURN_DEG:g} deg (ten full turns) in one turn "
+            f"segment, found {deg:g} deg; give a longer pattern as several segments")
+    return deg * DEG
+
+
 def _c_turn(b, seg: Turn, st, where):
     st = _path_state(st, where, "turn")
     earth = b.earth
     _positive(seg.roll_s, f"{where}.roll_s")
-    dchi = seg.heading_change_deg * DEG
-    if dchi == 0.0:
-        raise CovanaValueError(f"{where}.heading_change_deg: expected a nonzero heading change, found 0")
-    if not abs(seg.heading_change_deg) <= MAX_TURN_DEG:
-        raise CovanaValueError(
-            f"{where}.heading_change_deg: expected at most {MAX_TURN_DEG:g} deg (ten full turns) in one turn "
-            f"segment, found {seg.heading_change_deg:g} deg; give a longer pattern as several segments")
+    dchi = _heading_change(seg.heading_change_deg, where)
     if not 0.0 < abs(seg.bank_deg) < 90.0:
         raise CovanaValueError(f"{where}.bank_deg: expected a bank angle with 0 < |bank| < 90 deg, found {seg.bank_deg:g}")
     if seg.bank_deg < 0 < dchi:
@@ -323,8 +333,104 @@ def _c_boost(b, seg: Boost, st, where):
     return end
 
 
+def _road_level(st, where, kind):
+    if st.roll != 0.0:
+        raise CovanaValueError(
+            f"{where} ({kind}): expected an unbanked road vehicle, found a bank of {st.roll / DEG:g} deg "
+            f"(roll level first)")
+    if not abs(st.gamma) < 89.0 * DEG:
+        raise CovanaValueError(
+            f"{where} ({kind}): expected |flight-path angle| < 89 deg, found {st.gamma / DEG:g} deg")
+
+
+def _c_road_turn(b, seg: RoadTurn, st, where):
+    """Unbanked turn: the track rate commanded (smootherstep ramps), roll 0, the hold solved for the heading."""
+    st = _path_state(st, where, "road_turn")
+    dchi = _heading_change(seg.heading_change_deg, where)
+    if (seg.radius_m is None) == (seg.rate_deg_s is None):
+        raise CovanaValueError(f"{where}: expected exactly one of radius_m and rate_deg_s, found "
+                               f"{'neither' if seg.radius_m is None else 'both'}")
+    name, x = ("radius_m", seg.radius_m) if seg.radius_m is not None else ("rate_deg_s", seg.rate_deg_s)
+    if not x > 0:
+        raise CovanaValueError(
+            f"{where}.{name}: expected a positive {'radius' if name == 'radius_m' else 'rate'} (a magnitude; the "
+            f"side is the sign of heading_change_deg), found {x:g}")
+    _positive(seg.ramp_s, f"{where}.ramp_s")
+    if not st.V > 0:
+        raise CovanaValueError(f"{where} (road_turn): expected a moving vehicle (a road turn keeps the speed), found "
+                               f"it at rest (speed 0 m/s); accelerate first")
+    _road_level(st, where, "road_turn")
+    sign = 1.0 if dchi > 0 else -1.0
+    v_h = st.V * math.cos(st.gamma)  # the horizontal speed: the radius is on the ground
+    omega = v_h / seg.radius_m if name == "radius_m" else seg.rate_deg_s * DEG
+    r = seg.ramp_s
+    Th = abs(dchi) / omega - r  # the ramps keep the area: the heading changes by omega (Th + r)
+    reduced = Th < 0.0
+    if reduced:  # the ramps alone would overshoot: a lower rate, no hold
+        omega, Th = abs(dchi) / r, 0.0
+    target = st.chi + dchi
+
+    def pieces(w, hold):
+        ps = [_KinPiece(st, r, chidot=_blend_value(0.0, sign * w, r), earth=b.earth, label="road_turn.ramp_in")]
+        s = ps[-1].state_at(r)
+        if hold > 0.0:
+            ps.append(_KinPiece(s, hold, chidot=_const(sign * w), earth=b.earth, label="road_turn.hold"))
+            s = ps[-1].state_at(hold)
+        ps.append(_KinPiece(s, r, chidot=_blend_value(sign * w, 0.0, r), earth=b.earth, label="road_turn.ramp_out"))
+        return ps, ps[-1].state_at(r)
+
+    for _ in range(12):
+        ps, end = pieces(omega, Th)
+        err = end.chi - target
+        if abs(err) < 1e-13:  # 2e-8 arcsec; DOP853 integrates the quintic rate exactly, so rounding only
+            break
+        if Th > 0.0:
+            Th = max(Th - sign * err / omega, 0.0)
+        else:
+            omega -= sign * err / r
+    b.info.setdefault("road_turns", []).append(
+        {"segment": where, "rate_deg_s": float(omega / DEG), "radius_m": float(v_h / omega), "hold_s": float(Th),
+         "lateral_mps2": float(v_h * omega), "heading_change_deg": float((end.chi - st.chi) / DEG),
+         "rate_reduced": bool(reduced)})
+    for p in ps:
+        end = b.add(p)
+    return end
+
+
+def _c_stop(b, seg: Stop, st, where):
+    """Brake to rest (the braking time solved from the speed), then stand for hold_s."""
+    st = _path_state(st, where, "stop")
+    if (seg.decel_g is None) == (seg.decel_mps2 is None):
+        raise CovanaValueError(f"{where}: expected exactly one of decel_mps2 and decel_g, found "
+                               f"{'neither' if seg.decel_g is None else 'both'}")
+    name, x = ("decel_mps2", seg.decel_mps2) if seg.decel_mps2 is not None else ("decel_g", seg.decel_g)
+    if not x > 0:
+        raise CovanaValueError(f"{where}.{name}: expected a positive deceleration (a magnitude), found {x:g}")
+    a = x if name == "decel_mps2" else x * G0_MPS2
+    _positive(seg.ramp_s, f"{where}.ramp_s")
+    _nonnegative(seg.hold_s, f"{where}.hold_s")
+    if not st.V > 0:
+        raise CovanaValueError(f"{where} (stop): expected a moving vehicle, found it at rest (speed 0 m/s); "
+                               f"use hold to stand")
+    _road_level(st, where, "stop")
+    T = st.V / a
+    r = min(seg.ramp_s, T)
+    v0 = st.V
+    st = _along_track(b, st, -a, T, r, "stop")
+    if st.V != 0.0:  # pragma: no cover - the speed integral is exact to rounding (state_at snaps below 1e-9 m/s)
+        raise CovanaValueError(f"{where} (stop): the braking ended at {st.V:.3g} m/s, not at rest")
+    rest = st.t
+    if seg.hold_s > 0:
+        st = b.add(_StaticPiece(st, seg.hold_s, label="stop.hold"))
+    b.info.setdefault("stops", []).append(
+        {"segment": where, "from_mps": float(v0), "decel_mps2": float(a), "brake_s": float(T + r),
+         "rest_s": (float(rest), float(st.t))})
+    return st
+
+
 _COMPILERS = {Hold: _c_hold, Accelerate: _c_accelerate, Climb: _c_climb, LevelOff: _c_level_off,
-              Turn: _c_turn, Roll: _c_roll, PitchOver: _c_pitch_over, Boost: _c_boost}
+              Turn: _c_turn, Roll: _c_roll, PitchOver: _c_pitch_over, Boost: _c_boost, RoadTurn: _c_road_turn,
+              Stop: _c_stop}
 
 
 def _start_state(start: Start, earth: Ellipsoid) -> _State:

@@ -156,21 +156,27 @@ def _integrate(rhs, T, y0, atol, t0=0.0, speed=None):
 
 
 class _KinPiece(_Piece):
-    """Path flight: state (L, lambda, h, V, gamma, chi), commanded V-dot, gamma-dot, bank."""
+    """Path flight: state (L, lambda, h, V, gamma, chi), commanded V-dot, gamma-dot, bank, track rate.
 
-    def __init__(self, st: _State, T, *, vdot=None, gdot=None, bank=None, bankdot=None,
+    The track rate is the coordinated-turn rate of the bank plus a commanded
+    ``chidot`` (a road vehicle's unbanked turn: bank 0, the track rate
+    commanded directly).
+    """
+
+    def __init__(self, st: _State, T, *, vdot=None, gdot=None, bank=None, bankdot=None, chidot=None,
                  earth=WGS84, label=""):
         self.t0, self.T, self.label, self.earth = st.t, float(T), label, earth
         self.vdot = vdot or _const(0.0)
         self.gdot = gdot or _const(0.0)
         self.bank = bank or _const(st.roll)
         self.bankdot = bankdot or _const(0.0)
+        self.chidot = chidot
         y0 = [st.lat, st.lon, st.h, st.V, st.gamma, st.chi]
         self.sol = _integrate(self.rhs, self.T, y0, _ATOL_KIN, st.t, speed=lambda y: abs(y[3]))
         self.y_end = self.sol.y[:, -1]
 
     def rhs(self, tau, y):
-        """(L, lambda, h, V, gamma, chi)-dot: eq. 15 and the coordinated-turn law."""
+        """(L, lambda, h, V, gamma, chi)-dot: eq. 15, the coordinated-turn law and the commanded track rate."""
         L, h, V, g, chi = y[0], y[2], y[3], y[4], y[5]
         earth = self.earth
         cg, sg = np.cos(g), np.sin(g)
@@ -182,6 +188,8 @@ class _KinPiece(_Piece):
         moving = V > 0.0
         Vs = np.where(moving, V, 1.0)
         chid = np.where(moving, np.tan(phi) * (earth.gravity(L, h) * cg + Vs * gd) / (Vs * cg), 0.0)
+        if self.chidot is not None:
+            chid = chid + self.chidot(tau)
         return np.stack(np.broadcast_arrays(Ld, lamd, hd, vd, gd, chid))
 
     def _raw(self, tau):

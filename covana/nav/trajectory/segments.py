@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 from covana.errors import CovanaTypeError, CovanaValueError, choice_error
 from covana.units import parse_quantity
 
-__all__ = ["Start", "Hold", "Accelerate", "Climb", "LevelOff", "Turn", "Roll", "PitchOver", "Boost",
-           "SEGMENT_KINDS"]
+__all__ = ["Start", "Hold", "Accelerate", "Climb", "LevelOff", "Turn", "Roll", "PitchOver", "Boost", "RoadTurn",
+           "Stop", "SEGMENT_KINDS"]
 
 
 def _q(unit, base=None, *, default=None, required=False):
@@ -140,10 +140,43 @@ class Boost:
     pitch_onset_s: float = _q("s", "pitch_onset", default=1.0)
 
 
+@dataclass(frozen=True, kw_only=True)
+class RoadTurn:
+    """An unbanked (road-vehicle) turn through ``heading_change_deg`` at the current speed.
+
+    The track rate V_h / ``radius_m`` (or ``rate_deg_s``, a magnitude; V_h is
+    the horizontal speed) ramps in and out by smootherstep over ``ramp_s``;
+    the hold is solved so the heading change is exact.  Roll stays zero, so
+    the centripetal acceleration V^2 / R loads the body y axis, and the
+    velocity stays along body x (no side slip).
+    """
+
+    heading_change_deg: float = _q("deg", "heading_change", required=True)
+    radius_m: float | None = _q("m", "radius")
+    rate_deg_s: float | None = _q("deg/s", "rate")
+    ramp_s: float = _q("s", "ramp", default=2.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Stop:
+    """Brake to rest at ``decel_mps2`` (or ``decel_g``, a magnitude), then stand ``hold_s``.
+
+    The braking time is solved from the current speed (V / decel); the
+    deceleration ramps in and out by smootherstep over ``ramp_s`` (shortened
+    to the braking time when that is shorter), as in :class:`Accelerate`.
+    """
+
+    decel_mps2: float | None = _q("m/s^2", "decel")
+    decel_g: float | None = _q("g")
+    ramp_s: float = _q("s", "ramp", default=2.0)
+    hold_s: float = _q("s", "hold", default=0.0)
+
+
 #: Segment kind (the TOML ``kind``) -> dataclass.
 SEGMENT_KINDS = {
     "hold": Hold, "accelerate": Accelerate, "climb": Climb, "level_off": LevelOff,
     "turn": Turn, "roll": Roll, "pitch_over": PitchOver, "boost": Boost,
+    "road_turn": RoadTurn, "stop": Stop,
 }
 _KIND_OF = {cls: kind for kind, cls in SEGMENT_KINDS.items()}
 
