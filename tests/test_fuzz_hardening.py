@@ -409,12 +409,12 @@ def _doc_ranges():
 def test_the_docs_range_table_is_the_codes():
     """docs/aiding.md's one table shows exactly the ranges of covana.aided.aiding, and has
     a row for every key of a [[measurement]] but its type."""
-    from covana.aided.aiding import _MEASUREMENT_KEYS, KEY_RANGES, SIGMA_RANGES
+    from covana.aided.aiding import _MEASUREMENT_KEYS, _VEHICLE_KEYS, KEY_RANGES, SIGMA_RANGES
     from covana.aided.measurements import TYPES
 
     rows = _doc_ranges()
     documented = {k for keys, _, _ in rows for k in keys}
-    assert documented == set(_MEASUREMENT_KEYS) - {"type"}
+    assert documented == set(_MEASUREMENT_KEYS) - {"type"} | set(_VEHICLE_KEYS)
     sigma_rows = {types[0]: rng for keys, types, rng in rows if keys == ["sigma", "sigma_assumed"]}
     assert set(sigma_rows) == set(SIGMA_RANGES) == set(TYPES)
     for kind, rng in SIGMA_RANGES.items():

@@ -70,9 +70,11 @@ from covana.units import si_factor, to_si
 
 from covana.sensors.terms import TAU_RANGE_S
 
-_TOP_KEYS = ("name", "description", "measurement", "filter")
-_MEASUREMENT_KEYS = ("type", "sigma", "sigma_assumed", "tau", "rate", "times", "during", "outages")
-_FILTER_KEYS = ("estimate", "assumed")
+_TOP_KEYS = ("name", "description", "measurement", "filter", "vehicle")
+_MEASUREMENT_KEYS = ("type", "sigma", "sigma_assumed", "tau", "rate", "times", "during", "outages",
+                     "lever_arm", "lever_arm_sigma", "scale_factor", "scale_factor_tau")
+_FILTER_KEYS = ("estimate", "consider", "assumed")
+_VEHICLE_KEYS = ("mount_misalignment",)
 _ASSUMED_SECTIONS = ("gyro", "accel", "initial", "baro")
 
 
@@ -114,12 +116,18 @@ SIGMA_RANGES = {
     "baro_altitude": KeyRange(1e-3, 1e5, "m", "1 mm; 1e5 m, the sensor file's baro ceiling"),
     "heading": KeyRange(1e-4, 180.0, "deg", "0.36 arcsec, a star tracker's class; 180 deg, where an angle repeats"),
     "position_fix": KeyRange(1e-3, 1e7, "m", "1 mm, a surveyed point; 1e7 m, the initial position's ceiling"),
+    "odometer": KeyRange(1e-4, 1e4, "m/s", "0.1 mm/s; 1e4 m/s, the initial velocity's ceiling"),
+    "nhc": KeyRange(1e-4, 1e4, "m/s", "0.1 mm/s; 1e4 m/s, the initial velocity's ceiling"),
 }
 #: The other numeric keys (``times``, ``during`` and ``outages`` are checked against the
 #: path: within 0 .. its end).
 KEY_RANGES = {
     "tau": KeyRange(TAU_RANGE_S[0], TAU_RANGE_S[1], "s", "as a sensor term's tau (covana.sensors.terms.TAU_RANGE_S)"),
     "rate": KeyRange(1e-9, 1e4, "Hz", "one in 31 years; 10 kHz, above any IMU's sample rate"),
+    "lever_arm_sigma": KeyRange(1e-4, 100.0, "m", "0.1 mm, a surveyed arm; 100 m, the longest lever arm"),
+    "scale_factor": KeyRange(1e-3, 1e5, "ppm", "0.001 ppm; 10 %, where a wheel is no longer a speed sensor"),
+    "mount_misalignment": KeyRange(1e-6, 10.0, "deg", "1e-6 deg; 10 deg, where the small-angle mounting "
+                                   "model ends"),
 }
 #: Longest correlation time of a measurement error (s), as for the sensor terms.
 MAX_TAU_S = KEY_RANGES["tau"].high
@@ -145,6 +153,7 @@ class FilterSpec:
     estimate: tuple = ()
     assumed: dict = field(default_factory=dict)
     design_sensor: object = None
+    consider: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -158,6 +167,9 @@ class Aiding:
     filter : FilterSpec
     source : str
         The file it came from, for messages.
+    mount_sigma_rad : ndarray (3,) or None
+        ``[vehicle] mount_misalignment``: the 1-sigma angles (rad) between the IMU's body
+        frame and the vehicle frame (:mod:`covana.aided.installation`).
     """
 
     name: str
@@ -165,6 +177,14 @@ class Aiding:
     measurements: tuple
     filter: FilterSpec
     source: str = "<dict>"
+    mount_sigma_rad: np.ndarray | None = None
+
+    def installation(self, offset: int):
+        """The installation's random constants after ``offset`` sensor parameters
+        (:func:`covana.aided.installation.installation`)."""
+        from covana.aided.installation import installation
+
+        return installation(self.measurements, self.mount_sigma_rad, offset)
 
     @property
     def max_rate_hz(self) -> float:
@@ -208,15 +228,32 @@ def _in_range(value, rng: KeyRange, name: str, what: str = "") -> float:
     return x
 
 
-def _sigma(value, kind: str, dim: int, name: str) -> np.ndarray:
+def _sigma(value, kind: str, dim: int, name: str, rng: KeyRange | None = None) -> np.ndarray:
     """A scalar (all axes) or a list of ``dim`` values, each within :data:`SIGMA_RANGES`
-    of the type, in SI."""
+    of the type (or ``rng``), in SI."""
     items = value if isinstance(value, list) else [value]
     if isinstance(value, list) and len(items) != dim:
         raise CovanaValueError(f"{name}: expected a scalar or {dim} values, found {len(items)}")
-    out = np.array([_in_range(v, SIGMA_RANGES[kind], f"{name}" if len(items) == 1 else f"{name}[{i}]", kind)
+    rng = SIGMA_RANGES[kind] if rng is None else rng
+    out = np.array([_in_range(v, rng, f"{name}" if len(items) == 1 else f"{name}[{i}]", kind)
                     for i, v in enumerate(items)])
     return np.broadcast_to(out, (dim,)).copy()
+
+
+def _lever_arm(value, name: str) -> np.ndarray:
+    """A lever arm: 3 lengths (body x forward, y right, z down), any sign, at most
+    :data:`~covana.aided.installation.MAX_LEVER_ARM_M` long."""
+    from covana.aided.installation import check_lever_arm
+
+    if not isinstance(value, list) or len(value) != 3:
+        raise CovanaValueError(f"{name}: expected 3 lengths [x, y, z] in the IMU's body frame (x forward, y right, "
+                               f"z down), such as [\"1.0 m\", \"0.3 m\", \"-1.2 m\"]; found {_show(value)}")
+    l_b = np.array([to_si(v, "m", name=f"{name}[{i}]") for i, v in enumerate(value)])
+    bad = np.flatnonzero(~np.isfinite(l_b))
+    if bad.size:
+        raise CovanaValueError(f"{name}[{bad[0]}]: expected a finite length in m, found {_show(value[bad[0]])}")
+    check_lever_arm(l_b, name)
+    return l_b
 
 
 def _seconds(value, name: str) -> float:
@@ -305,20 +342,47 @@ def _measurement(d, i: int, source: str, label: str):
         schedule = Schedule(rate_hz=rate,
                             during=_intervals(d["during"], f"{where}during") if "during" in d else None,
                             outages=_intervals(d["outages"], f"{where}outages") if "outages" in d else ())
+    install = {}
+    for key in ("lever_arm", "lever_arm_sigma"):
+        if key in d and not cls.LEVER_ARM:
+            raise CovanaValueError(f"{where}{key}: a {kind} has no lever arm; lever arms are for "
+                                   f"{', '.join(t for t, c in TYPES.items() if c.LEVER_ARM)}")
+    if "lever_arm" in d:
+        install["lever_arm"] = _lever_arm(d["lever_arm"], f"{where}lever_arm")
+    if "lever_arm_sigma" in d:
+        install["lever_arm_sigma"] = _sigma(d["lever_arm_sigma"], kind, 3, f"{where}lever_arm_sigma",
+                                            KEY_RANGES["lever_arm_sigma"])
+    for key in ("scale_factor", "scale_factor_tau"):
+        if key in d and kind != "odometer":
+            raise CovanaValueError(f"{where}{key}: only an odometer has a scale factor")
+    if "scale_factor_tau" in d:
+        raise CovanaValueError(f"{where}scale_factor_tau: a Gauss-Markov odometer scale factor is not modelled yet; "
+                               f"give scale_factor alone (a random constant)")
+    if "scale_factor" in d:
+        install["scale_factor_sigma"] = _in_range(d["scale_factor"], KEY_RANGES["scale_factor"],
+                                                  f"{where}scale_factor")
     return cls(label=label, sigma=sigma, sigma_assumed=assumed, schedule=schedule, tau_s=tau,
-               where=f"{source}: measurement[{i}] ({kind})")
+               where=f"{source}: measurement[{i}] ({kind})", **install)
 
 
 def _filter(d, source: str) -> FilterSpec:
     if not isinstance(d, dict):
         raise CovanaTypeError(f"filter: expected a table ([filter]), found {_show(d)}")
     _check_keys(d, _FILTER_KEYS, "filter.")
-    est = d.get("estimate", [])
-    if not isinstance(est, list) or not all(isinstance(e, str) for e in est):
-        raise CovanaTypeError(f"filter.estimate: expected a list of sensor-term names such as \"gyro.bias\", "
-                              f"found {_show(est)}")
-    if len(set(est)) != len(est):
-        raise CovanaValueError(f"filter.estimate: a term is listed twice: {_show(est)}")
+    lists = {}
+    for key in ("estimate", "consider"):
+        v = d.get(key, [])
+        if not isinstance(v, list) or not all(isinstance(e, str) for e in v):
+            raise CovanaTypeError(f"filter.{key}: expected a list of term names such as \"gyro.bias\" or "
+                                  f"\"odometer.scale_factor\", found {_show(v)}")
+        if len(set(v)) != len(v):
+            raise CovanaValueError(f"filter.{key}: a term is listed twice: {_show(v)}")
+        lists[key] = v
+    est = lists["estimate"]
+    both = [t for t in lists["consider"] if t in est]
+    if both:
+        raise CovanaValueError(f"filter.consider: {both[0]!r} is also in filter.estimate; a term is estimated "
+                               f"(corrected) or considered (carried, never corrected), not both")
     assumed = d.get("assumed", {})
     if not isinstance(assumed, dict):
         raise CovanaTypeError(f"filter.assumed: expected a table of sensor-file sections, found {_show(assumed)}")
@@ -328,7 +392,22 @@ def _filter(d, source: str) -> FilterSpec:
                                    f"{', '.join(_ASSUMED_SECTIONS)}")
         if not isinstance(v, dict):
             raise CovanaTypeError(f"filter.assumed.{k}: expected a table of sensor-file keys, found {_show(v)}")
-    return FilterSpec(estimate=tuple(est), assumed={k: dict(v) for k, v in assumed.items()})
+    return FilterSpec(estimate=tuple(est), assumed={k: dict(v) for k, v in assumed.items()},
+                      consider=tuple(lists["consider"]))
+
+
+def _vehicle(d, ms) -> np.ndarray | None:
+    """``[vehicle] mount_misalignment``: 1-sigma angles (rad), scalar or [x, y, z]."""
+    if not isinstance(d, dict):
+        raise CovanaTypeError(f"vehicle: expected a table ([vehicle]), found {_show(d)}")
+    _check_keys(d, _VEHICLE_KEYS, "vehicle.")
+    if "mount_misalignment" not in d:
+        return None
+    if not any(getattr(m, "VEHICLE_FRAME", False) for m in ms):
+        raise CovanaValueError("vehicle.mount_misalignment: no measurement refers to the vehicle frame, so the "
+                               "mounting would change nothing; it enters an odometer or nhc measurement")
+    return _sigma(d["mount_misalignment"], "vehicle", 3, "vehicle.mount_misalignment",
+                  KEY_RANGES["mount_misalignment"])
 
 
 def aiding_from_dict(d: dict, *, source: str = "<dict>") -> Aiding:
@@ -356,6 +435,7 @@ def aiding_from_dict(d: dict, *, source: str = "<dict>") -> Aiding:
             label = f"{kind}" if k == 0 else f"{kind}[{k}]"
             ms.append(_measurement(m, i, source, label))
         spec = _filter(d.get("filter", {}), source)
+        mount = _vehicle(d.get("vehicle", {}), ms)
         for key in ("name", "description"):
             if key in d and not isinstance(d[key], str):
                 raise CovanaTypeError(f"{key}: expected a string, found {_show(d[key])}")
@@ -366,7 +446,7 @@ def aiding_from_dict(d: dict, *, source: str = "<dict>") -> Aiding:
         raise type(exc)(msg) from None
     name = d.get("name") or (Path(source).stem if source != "<dict>" else "aiding")
     return Aiding(name=name, description=d.get("description", ""), measurements=tuple(ms), filter=spec,
-                  source=source)
+                  source=source, mount_sigma_rad=mount)
 
 
 def load_aiding(path) -> Aiding:

@@ -56,24 +56,30 @@ _CHUNK_STEPS = 1024
 class AidedSources:
     """The truth's error sources plus the aids' noises, as the budget reads them.
 
-    The parameters are the truth sensor's (:class:`SourceSet`); the noise sources are
-    the sensor's followed by one per measurement (``aiding.gnss_position``).
+    The parameters are the truth sensor's (:class:`SourceSet`) followed by the
+    installation's (lever arms, the odometer's scale factor, the mounting:
+    :mod:`covana.aided.installation`); the noise sources are the sensor's followed by
+    one per measurement (``aiding.gnss_position``).
     """
 
-    def __init__(self, truth: SourceSet, measurements):
+    def __init__(self, truth: SourceSet, measurements, install=None):
         self.truth = truth
         self.sensor = truth.sensor
-        self.parameters = truth.parameters
+        self.install = install
+        self.parameters = truth.parameters + (install.parameters if install is not None else ())
         extra = tuple(NoiseSource(m.source, (), "white" if m.tau_s is None else "gauss-markov",
                                   np.asarray(m.sigma, float), m.tau_s) for m in measurements)
         self.noise = truth.noise + extra
 
-    n_params = property(lambda self: self.truth.n_params)
-    sigma = property(lambda self: self.truth.sigma)
-    value = property(lambda self: self.truth.value)
+    n_params = property(lambda self: len(self.parameters))
+    sigma = property(lambda self: np.array([p.sigma for p in self.parameters]))
+    value = property(lambda self: np.array([p.value for p in self.parameters]))
 
     def groups(self, by: str = "group"):
-        return self.truth.groups(by)
+        out: dict[str, list[int]] = {}
+        for k, p in enumerate(self.parameters):
+            out.setdefault(p.source if by == "group" else p.label, []).append(k)
+        return out
 
 
 @dataclass
@@ -132,7 +138,9 @@ def aided_design(sensor, aiding, n_nav: int):
     assumed = SourceSet(assumed_sensor(base, spec.assumed, source=f"{aiding.source}: filter.assumed"),
                         include_zero=True)
     _check_sources(assumed)
-    return truth, FilterDesign(truth, assumed, spec.estimate, n_nav, where=f"{aiding.source}: filter.estimate")
+    install = aiding.installation(truth.n_params) if hasattr(aiding, "installation") else None
+    return truth, FilterDesign(truth, assumed, spec.estimate, n_nav, where=f"{aiding.source}: filter.estimate",
+                               install=install, consider=getattr(spec, "consider", ()))
 
 
 def aided_model(path, sensor, aiding, dt_s, baro, *, name: str = "dt_s"):
@@ -157,11 +165,39 @@ def aided_model(path, sensor, aiding, dt_s, baro, *, name: str = "dt_s"):
     return truth, design, dt_s
 
 
-def _event_plan(path, ms, times_s, dt_s: float, n: int, earth):
+def update_maps(m, design, ref, *, earth):
+    """The filter's H_f (T, d, nf) of measurement ``m`` at the samples ``ref``, and the
+    truth's sensitivity H_p (T, d, Pi) to the installation's constants that the filter
+    does not carry (estimate or consider): z = H_f z_f + H_p p_rest + v, exactly as the
+    truth's z = H_nav dx + sum over its installation terms."""
+    from covana.aided.installation import install_source
+
+    n, nf, inst = design.n_nav, design.n, design.install
+    H_nav = m.H(ref, n, earth=earth)
+    T, d = H_nav.shape[:2]
+    Hf = np.zeros((T, d, nf))
+    Hf[:, :, :n] = H_nav
+    Pi = inst.n if inst is not None else 0
+    Hp = np.zeros((T, d, Pi))
+    if Pi:
+        for term, Ht in m.install_H(ref, earth=earth).items():
+            cols = inst.sources.get(install_source(m.label, term), [])
+            if cols:
+                Hp[:, :, cols] = Ht
+        for t in design.terms:
+            if t.kind == "constant" and t.params and t.params[0] >= inst.offset:
+                local = [k - inst.offset for k in t.params]
+                Hf[:, :, list(t.rows)] = Hp[:, :, local]
+                Hp[:, :, local] = 0.0
+    return Hf, Hp
+
+
+def _event_plan(path, ms, times_s, dt_s: float, n: int, earth, design=None):
     """The model grid (every measurement and output time a node), the output times'
     grid indices, each grid point's output slot (-1: none) and the measurements due
-    at each grid point, ``{grid index: [(measurement index, H_nav), ...]}``, with their
-    H at those times (checked against the path: a ZUPT while moving is refused).
+    at each grid point, ``{grid index: [(measurement index, H_f, H_p), ...]}``, with their
+    maps at those times (:func:`update_maps`; checked against the path: a ZUPT while
+    moving is refused), and the measurements' notes on the path (NHC on a banked turn).
 
     The grid ends at the last output time (the path's end without ``times_s``): the
     filter is causal, so nothing later changes an output, and a stationary scenario
@@ -169,10 +205,13 @@ def _event_plan(path, ms, times_s, dt_s: float, n: int, earth):
     grid is the whole path's grid up to there (the same nodes), hence the same numbers."""
     T = float(path.duration_s)
     end = T if times_s is None or not len(times_s) else min(T, float(np.max(times_s)))
-    m_times = []
+    m_times, notes = [], []
     for m in ms:
         t = m.schedule.times(T, where=m.where)
         m.check_path(path, t)
+        note = m.path_note(path, t)
+        if note:
+            notes.append(note)
         # a time within 1e-7 s after the end is due at the end's node, as on the whole grid
         m_times.append(t[t <= end + 1e-7])
     events = np.concatenate(m_times + ([times_s] if times_s is not None else []))
@@ -188,10 +227,10 @@ def _event_plan(path, ms, times_s, dt_s: float, n: int, earth):
         if not len(t):
             continue
         g = np.minimum(np.searchsorted(grid, t - 1e-7), len(grid) - 1)
-        Hm = m.H(path.evaluate(t), n, earth=earth)
+        Hf, Hp = update_maps(m, design, path.evaluate(t), earth=earth)
         for k, gk in enumerate(g):
-            due.setdefault(int(gk), []).append((i, Hm[k]))
-    return grid, out_idx, slot, due
+            due.setdefault(int(gk), []).append((i, Hf[k], Hp[k]))
+    return grid, out_idx, slot, due, notes
 
 
 def analyse_aided(path, sensor, aiding, *, times_s=None, dt_s: float | None = None, baro="default",
@@ -228,7 +267,7 @@ def analyse_aided(path, sensor, aiding, *, times_s=None, dt_s: float | None = No
     truth, design, dt_s = aided_model(path, sensor, aiding, dt_s, baro)
     n = design.n_nav
     ms = aiding.measurements
-    grid, out_idx, slot, due = _event_plan(path, ms, times_s, float(dt_s), n, earth)
+    grid, out_idx, slot, due, notes = _event_plan(path, ms, times_s, float(dt_s), n, earth, design)
     nf, n_out = design.n, len(out_idx)
     ref0 = path.evaluate(np.array([0.0]))
     lat0, h0, C0, e0 = float(ref0.lat_rad[0]), float(ref0.h_m[0]), ref0.C_nb[0], ref0.euler_rad[0]
@@ -246,9 +285,11 @@ def analyse_aided(path, sensor, aiding, *, times_s=None, dt_s: float | None = No
     for q, (_, row, scale) in enumerate(extra):
         H[:, len(QUANTITIES) + q, row] = scale
     states = INS_STATES + ((BARO_STATE,) if baro is not None else ()) + design.states[n:]
-    return AidedAnalysis(time_s=grid[out_idx], sources=AidedSources(truth, ms), S=S_out, P_noise=P_out, H=H,
+    return AidedAnalysis(time_s=grid[out_idx], sources=AidedSources(truth, ms, design.install), S=S_out,
+                         P_noise=P_out, H=H,
                          states=states, reference=ref_out,
                          info={"n_steps": len(grid) - 1, "dt_s": float(dt_s), "baro": baro,
-                               "unmodelled": design.unmodelled, "grid": grid, "slot": slot, "due": due},
+                               "unmodelled": design.unmodelled, "grid": grid, "slot": slot, "due": due,
+                               "notes": tuple(notes)},
                          quantities=QUANTITIES + tuple(q for q, _, _ in extra),
                          P_design=Pd_out, design=design, aiding=aiding)

@@ -68,6 +68,10 @@ class EstimatedTerm:
         For a noise term: its input channels (0-2 gyro, 3-5 accel, 6 baro).
     unit : (str, float)
         Display unit of its states and the SI size of one.
+    consider : bool
+        A consider state (``[filter] consider``): carried in the covariance with its
+        cross-correlations, never corrected (its gain rows are zero: a Schmidt-Kalman
+        filter, Schmidt 1966; Brown & Hwang 2012, sec. 9.3).
     """
 
     name: str
@@ -81,12 +85,16 @@ class EstimatedTerm:
     tau_s: float | None = None
     channels: tuple = ()
     unit: tuple = ("", 1.0)
+    consider: bool = False
 
 
-def _estimable(truth: SourceSet, assumed: SourceSet) -> list:
+def _estimable(truth: SourceSet, assumed: SourceSet, install=None) -> list:
     """The names the filter may estimate: random-constant groups with a non-zero truth or
-    assumed sigma, and noise terms with one random-walk or Gauss-Markov source."""
-    names = []
+    assumed sigma, noise terms with one random-walk or Gauss-Markov source, and the
+    installation's terms (``odometer.scale_factor``, ``vehicle.mount_misalignment``)."""
+    from covana.aided.installation import filter_name
+
+    names = [filter_name(src) for src in (install.sources if install is not None else {})]
     for p in truth.parameters + assumed.parameters:
         if p.kind == "input" and p.sigma > 0 and p.source not in names:
             names.append(p.source)
@@ -131,16 +139,39 @@ class FilterDesign:
     """
 
     def __init__(self, truth: SourceSet, assumed: SourceSet, estimate, n_nav: int, *,
-                 where: str = "filter.estimate"):
+                 where: str = "filter.estimate", install=None, consider=()):
+        from covana.aided.installation import INSTALL_AXES, INSTALL_UNITS, install_source
         from covana.lincov.error_model import BARO_STATE, INS_STATES
 
         self.truth, self.assumed, self.n_nav = truth, assumed, n_nav
-        valid = _estimable(truth, assumed)
+        self.install = install
+        valid = _estimable(truth, assumed, install)
         by_label = {p.label: p for p in assumed.parameters}
         terms = []
         row = n_nav
-        for name in estimate:
+        consider = tuple(consider)
+        for name in tuple(estimate) + consider:
+            considered = name in consider
+            if considered:
+                where = where.replace("filter.estimate", "filter.consider")
+            term = name.rsplit(".", 1)[-1]
+            if install is not None and term in INSTALL_UNITS and name in valid:
+                source = install_source(name.split(".", 1)[0], term) if term != "mount_misalignment" else name
+                idx = install.columns(source)
+                labels = tuple(f"{name}.{ax}" if ax else name for ax in INSTALL_AXES[term])
+                sig = np.array([install.parameters[k - install.offset].sigma for k in idx])
+                terms.append(EstimatedTerm(name, "constant", tuple(range(row, row + len(idx))), labels,
+                                           params=tuple(idx), assumed_sigma=sig, unit=INSTALL_UNITS[term],
+                                           consider=considered))
+                row += len(idx)
+                continue
             if name not in valid:
+                if term in INSTALL_UNITS:
+                    key = {"lever_arm": "lever_arm_sigma", "scale_factor": "scale_factor",
+                           "mount_misalignment": "[vehicle] mount_misalignment"}[term]
+                    raise CovanaValueError(f"{where}: cannot estimate {name!r}: the aiding gives it no 1-sigma "
+                                           f"(the measurement's {key}), so it is no error source; valid terms: "
+                                           f"{', '.join(valid) if valid else 'none'}")
                 multi = [s for s in truth.noise if s.source == name]
                 if multi and all(s.model != "white" for s in multi):
                     why = (f"{name} is {len(multi)} Gauss-Markov processes per axis; estimate gyro.bias or a "
@@ -161,7 +192,7 @@ class FilterDesign:
                                            f"never estimate it; give its value in [filter.assumed]")
                 unit = DISPLAY_UNITS.get(name, ("SI", 1.0))
                 terms.append(EstimatedTerm(name, "constant", tuple(range(row, row + len(idx))), labels,
-                                           params=tuple(idx), assumed_sigma=sig, unit=unit))
+                                           params=tuple(idx), assumed_sigma=sig, unit=unit, consider=considered))
                 row += len(idx)
                 continue
             j = next(k for k, s in enumerate(truth.noise) if s.source == name)
@@ -176,7 +207,7 @@ class FilterDesign:
             terms.append(EstimatedTerm(name, "noise", tuple(range(row, row + len(axes))),
                                        tuple(f"{name}.{ax}" for ax in axes), noise=j,
                                        assumed_sigma=np.asarray(a.sigma, float), model=a.model,
-                                       tau_s=a.tau_s, channels=src.channels, unit=unit))
+                                       tau_s=a.tau_s, channels=src.channels, unit=unit, consider=considered))
             row += len(axes)
         self.terms = tuple(terms)
         self.n = row
@@ -193,6 +224,29 @@ class FilterDesign:
         #: mass unbalance...) the filter does not estimate: its design leaves them out
         self.unestimated = tuple(dict.fromkeys(p.source for p in truth.parameters if p.kind == "input"
                                                and p.sigma > 0 and p.source not in estimated))
+        carried = {t.params for t in terms if t.kind == "constant"}
+        carried = {k for ps in carried for k in ps}
+        if install is not None:  # the installation's constants the filter neither estimates nor considers
+            self.unestimated += tuple(dict.fromkeys(
+                p.source for k, p in enumerate(install.parameters)
+                if p.sigma > 0 and install.offset + k not in carried))
+        #: the consider states' names
+        self.considered = tuple(t.name for t in terms if t.consider)
+
+    @property
+    def n_params(self) -> int:
+        """The truth's parameters: the sensor's and the installation's."""
+        return self.truth.n_params + (self.install.n if self.install is not None else 0)
+
+    @property
+    def gain_mask(self) -> np.ndarray:
+        """(n,): 1 where the filter corrects its state, 0 on the consider states (their gain
+        rows are zeroed: the Schmidt-Kalman filter)."""
+        mask = np.ones(self.n)
+        for t in self.terms:
+            if t.consider:
+                mask[list(t.rows)] = 0.0
+        return mask
 
     def unmodelled_note(self, ratio=None) -> str | None:
         """One sentence naming what the filter's design leaves out and the truth counts: the
@@ -231,6 +285,14 @@ class FilterDesign:
         random-walk or Gauss-Markov term); a filter of random constants alone has none."""
         return bool(self.white) or any(t.kind != "constant" for t in self.terms)
 
+    def pad_inputs(self, GB: np.ndarray) -> np.ndarray:
+        """The sensor parameters' step inputs GB (K, n, P_sensor) with zero columns for the
+        installation's (they enter the measurements, not the dynamics)."""
+        extra = self.n_params - GB.shape[-1]
+        if extra == 0:
+            return GB
+        return np.concatenate([GB, np.zeros(GB.shape[:-1] + (extra,))], axis=-1)
+
     # -- initial covariance ----------------------------------------------------------
     def initial_covariance(self, lat_rad, h_m, C_nb, euler_rad, *, earth) -> np.ndarray:
         """The filter's P(0): the assumed initial errors and the estimated terms' prior."""
@@ -247,8 +309,9 @@ class FilterDesign:
 
     # -- the truth's meaning of the filter state ------------------------------------------
     def constant_map(self) -> np.ndarray:
-        """E (n_f, P): the truth's value of each estimated constant, per unit parameter."""
-        E = np.zeros((self.n, self.truth.n_params))
+        """E (n_f, P): the truth's value of each estimated constant, per unit parameter
+        (P: the sensor's and the installation's parameters)."""
+        E = np.zeros((self.n, self.n_params))
         for t in self.terms:
             if t.kind == "constant":
                 E[list(t.rows), list(t.params)] = 1.0

@@ -213,9 +213,18 @@ def _measurement_maps(ms, J: int, Jt: int, n: int):
 
 def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, earth, n, progress):
     """The estimation error's per-source covariances and the design covariance at the
-    output slots: (S_out (T, nf, P), P_out (T, Jt, nf, nf), Pd_out (T, nf, nf))."""
+    output slots: (S_out (T, nf, P), P_out (T, Jt, nf, nf), Pd_out (T, nf, nf)).
+
+    ``due`` maps a grid index to its updates ``(measurement index, H_f (d, nf), H_p (d, Pi))``:
+    the filter's H and the truth's sensitivity to the installation's constants that the
+    filter does not carry (:func:`covana.aided.closed_loop._event_plan`); P counts the
+    sensor's and the installation's parameters (``design.n_params``), X0 the sensor's."""
     noise = truth.noise
-    J, nf, P = len(noise), design.n, truth.n_params
+    J, nf, P = len(noise), design.n, design.n_params
+    P_sensor = truth.n_params
+    Pi = P - P_sensor
+    inst_cols = np.arange(P_sensor, P, dtype=np.int64)
+    gmask = design.gain_mask
     Jt, na = J + len(ms), n + R_MAX
     M = np.stack([design.noise_map(j, na) for j in range(J)]
                  + [np.pad(np.eye(n), ((0, nf - n), (0, na - n))) for _ in ms]) if Jt else np.zeros((0, nf, na))
@@ -242,7 +251,7 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
         Ra_all[i, :d, :d] = Ra
     # initial state: e_c = [X0; E] (the estimate starts at zero), joint covariances of every source
     ec = np.zeros((nf, P))
-    ec[:n] = X0
+    ec[:n, :P_sensor] = X0
     ec += design.constant_map()
     Pxx = np.zeros((Jt, na, na))
     Pxx[:J] = _noise_P0(noise, n)
@@ -259,11 +268,9 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
 
     def event(g):
         nonlocal ec, Cxe, Pee, Pf
-        for i, H_nav in due.get(g, ()):
+        for i, Hf, Hp in due.get(g, ()):
             L, R, Ra = meas[i]
-            Hf = np.zeros((H_nav.shape[0], nf))
-            Hf[:, :n] = H_nav
-            K, A, Pf = joseph_update(Pf, Hf, Ra)
+            K, A, Pf = joseph_update(Pf, Hf, Ra, mask=gmask)
             KL = K @ L  # (Jt, nf, na)
             KLt = np.swapaxes(KL, 1, 2)
             ACt = A @ np.swapaxes(Cxe, 1, 2)  # A E[e x^T]
@@ -271,6 +278,7 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             Pee = (A @ Pee @ A.T + KL @ Pxx @ KLt + cross + np.swapaxes(cross, 1, 2) + K @ R @ K.T)
             Cxe = Cxe @ A.T + Pxx @ KLt
             ec = A @ ec
+            ec[:, P_sensor:] -= K @ Hp
         s = slot[g]
         if s >= 0:
             S_out[s] = ec
@@ -294,6 +302,7 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
         t0, t1 = grid[c0:c1], grid[c0 + 1:c1 + 1]
         dt = t1 - t0
         F, GB, Gm = _step_averages(path, t0, t1, truth, baro, earth)
+        GB = design.pad_inputs(GB)
         d = van_loan(F, dt, B=np.broadcast_to(np.eye(n), F.shape), threads=1)
         Phi, Psi = d.Phi, d.Gamma
         U = Psi @ GB
@@ -341,15 +350,18 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
             u_meas = np.zeros(max(1, ptr[-1]), dtype=np.int64)
             u_H = np.zeros((max(1, ptr[-1]), 3, nf))
+            u_Hp = np.zeros((max(1, ptr[-1]), 3, Pi))
             u = 0
             for g in gs:
-                for i, H_nav in due.get(int(g), ()):
+                for i, Hf, Hp in due.get(int(g), ()):
                     u_meas[u] = i
-                    u_H[u, :H_nav.shape[0], :n] = H_nav
+                    u_H[u, :Hf.shape[0]] = Hf
+                    u_Hp[u, :Hp.shape[0]] = Hp
                     u += 1
             c = np.ascontiguousarray
             event_pass(c(Pa), c(D), c(QMt), c(MQMt), c(Qx), c(Phif_i), c(comp.Qf[:nc]), Uf, Pxx, Cxe, Pee, ec, Pf,
-                       ptr, u_meas, u_H, L_all, R_all, Ra_all, dims, slot[gs].astype(np.int64), S_out, P_out, Pd_out)
+                       ptr, u_meas, u_H, u_Hp, inst_cols, gmask, L_all, R_all, Ra_all, dims,
+                       slot[gs].astype(np.int64), S_out, P_out, Pd_out)
         if progress is not None:
             progress(c1, Kn)
 

@@ -21,7 +21,7 @@ def _sym(A):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, nogil=True)
 def event_pass(Pa, D, QMt, MQMt, Qx, Phif, Qf, Uf, Pxx, Cxe, Pee, ec, Pf,
-               upd_ptr, upd_meas, upd_H, L, R, Ra, dims, slots,
+               upd_ptr, upd_meas, upd_H, upd_Hp, inst_cols, gmask, L, R, Ra, dims, slots,
                S_out, P_out, Pd_out):  # pragma: no cover - compiled
     """Advance the state over ``nc`` intervals, updating and recording at their ends.
 
@@ -29,8 +29,10 @@ def event_pass(Pa, D, QMt, MQMt, Qx, Phif, Qf, Uf, Pxx, Cxe, Pee, ec, Pf,
     design's Phif, Qf (nc, ..., nf, nf), Qx (nc, Jt, na, na), Uf (nc, nf, P); state Pxx
     (Jt, na, na), Cxe (Jt, na, nf), Pee (Jt, nf, nf), ec (nf, P), Pf (nf, nf), updated in
     place.  Updates of interval q: u in upd_ptr[q]:upd_ptr[q+1], measurement upd_meas[u]
-    with H upd_H[u] (3, nf; its first dims[i] rows); L (M, Jt, 3, na), R (M, Jt, 3, 3) and
-    the assumed Ra (M, 3, 3) per measurement.  slots[q] >= 0: record there.
+    with H upd_H[u] (3, nf; its first dims[i] rows) and the truth's sensitivity upd_Hp[u]
+    (3, Pi) to the installation's constants the filter does not carry (ec's columns
+    inst_cols); the gain's rows times gmask (nf,: 0 on consider states); L (M, Jt, 3, na),
+    R (M, Jt, 3, 3) and the assumed Ra (M, 3, 3) per measurement.  slots[q] >= 0: record there.
     """
     nc = Pa.shape[0]
     Jt = Pa.shape[1]
@@ -60,6 +62,8 @@ def event_pass(Pa, D, QMt, MQMt, Qx, Phif, Qf, Uf, Pxx, Cxe, Pee, ec, Pf,
             PHt = Pf @ np.ascontiguousarray(H.T)
             S = _sym(H @ PHt + Rai)
             K = np.ascontiguousarray(np.linalg.solve(S, np.ascontiguousarray(PHt.T)).T)
+            for r in range(nf):
+                K[r, :] *= gmask[r]
             Am = np.eye(nf) - K @ H
             Amt = np.ascontiguousarray(Am.T)
             Kt = np.ascontiguousarray(K.T)
@@ -76,6 +80,9 @@ def event_pass(Pa, D, QMt, MQMt, Qx, Phif, Qf, Uf, Pxx, Cxe, Pee, ec, Pf,
                               + K @ Rj @ Kt)
                 Cxe[j] = C @ Amt + P @ KLt
             ec[:, :] = Am @ ec
+            for c in range(inst_cols.shape[0]):
+                Hc = np.ascontiguousarray(upd_Hp[u, :d, c])
+                ec[:, inst_cols[c]] -= K @ Hc
         s = slots[q]
         if s >= 0:
             S_out[s] = ec

@@ -170,9 +170,7 @@ def closed_loop_mean(a, path, aiding, u, baro, earth, *, progress=None):
     Ra = [np.diag(np.asarray(m.sigma_assumed, float) ** 2) for m in aiding.measurements]
     due: dict[int, list] = {}
     for g, updates in a.info["due"].items():
-        for i, H_nav in updates:
-            Hf = np.zeros((H_nav.shape[0], nf))
-            Hf[:, :n] = H_nav
+        for i, Hf, _ in updates:
             due.setdefault(g, []).append((Hf, Ra[i]))
     ref0 = path.evaluate(np.array([0.0]))
     Pf = design.initial_covariance(float(ref0.lat_rad[0]), float(ref0.h_m[0]), ref0.C_nb[0], ref0.euler_rad[0],
@@ -185,7 +183,7 @@ def closed_loop_mean(a, path, aiding, u, baro, earth, *, progress=None):
     def event(g):
         nonlocal x, Pf
         for Hf, Ra in due.get(g, ()):
-            _, A, Pf = joseph_update(Pf, Hf, Ra)
+            _, A, Pf = joseph_update(Pf, Hf, Ra, mask=design.gain_mask)
             x = A @ x
         s = slot[g]
         if s >= 0:
@@ -200,7 +198,7 @@ def closed_loop_mean(a, path, aiding, u, baro, earth, *, progress=None):
         dt = t1 - t0
         F, GB, Gm = _step_averages(path, t0, t1, truth, baro, earth)
         d = van_loan(F, dt, B=np.broadcast_to(np.eye(n), F.shape), threads=1)
-        Phif, Qf = design.structured_step_model(F, d.Phi, d.Gamma, GB, Gm, dt)
+        Phif, Qf = design.structured_step_model(F, d.Phi, d.Gamma, design.pad_inputs(GB), Gm, dt)
         U = np.einsum("knj,kj->kn", d.Gamma[:, :, 3:6], u[c0:c1])
         for k in range(c1 - c0):
             Pf = symmetric(Phif[k] @ Pf @ Phif[k].T + Qf[k])

@@ -28,8 +28,12 @@ def gain(P: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
     return np.linalg.solve(S, PHt.T).T
 
 
-def joseph_update(P: np.ndarray, H: np.ndarray, R: np.ndarray):
+def joseph_update(P: np.ndarray, H: np.ndarray, R: np.ndarray, *, mask=None):
     """One measurement update of the design covariance.
+
+    ``mask`` (n,), optional, multiplies the gain's rows: 0 on a consider state, whose
+    estimate is never corrected (the Schmidt-Kalman filter; the Joseph form holds for
+    any gain).
 
     Returns
     -------
@@ -41,6 +45,8 @@ def joseph_update(P: np.ndarray, H: np.ndarray, R: np.ndarray):
         Joseph form, symmetrized.
     """
     K = gain(P, H, R)
+    if mask is not None:
+        K = K * np.asarray(mask, float)[:, None]
     A = np.eye(P.shape[0]) - K @ H
     return K, A, symmetric(A @ P @ A.T + K @ R @ K.T)
 

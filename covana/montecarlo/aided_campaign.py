@@ -304,6 +304,12 @@ def aided_case(scenario, sensor, aiding, times_s, *, rate_hz: float, dt_filter_s
     _cp._check_on_grid(c, g)
     ac = AidedCampaign(c, aiding, float(dt_filter_s))
     _, design, _ = _design(ac, g.path)  # refuse a bad filter before any worker starts
+    if aiding.mount_sigma_rad is not None:
+        raise CovanaValueError(f"{aiding.source}: vehicle.mount_misalignment: the Monte Carlo does not simulate the "
+                               f"IMU's mounting yet (the covariance analysis does)")
+    if design.considered:
+        raise CovanaValueError(f"{aiding.source}: filter.consider: the Monte Carlo's filter does not carry consider "
+                               f"states yet (the covariance analysis does); found {', '.join(design.considered)}")
     return ac, g, design, _measurement_plan(ac, g.path, int(g.steps), rate_hz)
 
 

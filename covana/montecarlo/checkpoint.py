@@ -102,11 +102,17 @@ def _aiding(aiding, design) -> dict:
                          "times_s": None if sch.times_s is None else _floats(sch.times_s),
                          "during": None if sch.during is None else [_floats(iv) for iv in sch.during],
                          "outages": [_floats(iv) for iv in sch.outages]},
+            # the installation (refused by the Monte Carlo today; kept so a resume can never mix them)
+            "lever_arm": None if m.lever_arm is None else _floats(m.lever_arm),
+            "lever_arm_sigma": None if m.lever_arm_sigma is None else _floats(m.lever_arm_sigma),
+            "scale_factor_sigma": None if m.scale_factor_sigma is None else float(m.scale_factor_sigma),
         }
     assumed = _sensor(design.assumed)
     del assumed["name"]  # "<truth> (assumed)" when filter.assumed is given: a name, no number
     return {"measurements": ms, "filter": {"estimate": [str(e) for e in aiding.filter.estimate],
-                                           "assumed": assumed}}
+                                           "consider": [str(e) for e in aiding.filter.consider],
+                                           "assumed": assumed},
+            "mount_sigma_rad": None if aiding.mount_sigma_rad is None else _floats(aiding.mount_sigma_rad)}
 
 
 def aided_manifest(campaign, sources, aiding, design, dt_filter_s: float, seed: int, chunk_runs: int,

@@ -204,8 +204,14 @@ def measurement_rows(m):
              "gnss_velocity": ((3, 4, 5), 1.0), "zupt": ((3, 4, 5), 1.0),
              "baro_altitude": ((2,), -1.0), "heading": ((11,), 1.0)}
     if m.TYPE not in table:
-        raise CovanaValueError(f"{m.where}: the Monte Carlo does not simulate a {m.TYPE!r} measurement yet; "
-                               f"types: {', '.join(table)}")
+        raise CovanaValueError(f"{m.where}: the Monte Carlo does not simulate a {m.TYPE!r} measurement yet (the "
+                               f"covariance analysis does); types: {', '.join(table)}")
+    if getattr(m, "lever_arm", None) is not None or getattr(m, "lever_arm_sigma", None) is not None:
+        raise CovanaValueError(f"{m.where}: the Monte Carlo does not simulate a lever arm yet (the covariance "
+                               f"analysis does); leave lever_arm and lever_arm_sigma out to run it")
+    if getattr(m, "scale_factor_sigma", None) is not None:
+        raise CovanaValueError(f"{m.where}: the Monte Carlo does not simulate a measurement's scale factor yet (the "
+                               f"covariance analysis does)")
     return table[m.TYPE]
 
 

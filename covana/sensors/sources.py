@@ -97,7 +97,7 @@ class Parameter:
 
     @property
     def label(self) -> str:
-        return f"{self.source}.{self.axis}"
+        return f"{self.source}.{self.axis}" if self.axis else self.source
 
 
 @dataclass(frozen=True)

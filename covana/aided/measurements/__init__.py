@@ -14,9 +14,12 @@ from covana.aided.measurements.gnss import GnssPosition, GnssVelocity, PositionF
 from covana.aided.measurements.zupt import Zupt
 from covana.aided.measurements.baro_altitude import BaroAltitude
 from covana.aided.measurements.heading import Heading
+from covana.aided.measurements.nhc import Nhc
+from covana.aided.measurements.odometer import Odometer
 
 #: Measurement classes by their aiding-file ``type``.
-TYPES = {cls.TYPE: cls for cls in (GnssPosition, GnssVelocity, Zupt, BaroAltitude, Heading, PositionFix)}
+TYPES = {cls.TYPE: cls for cls in (GnssPosition, GnssVelocity, Zupt, BaroAltitude, Heading, PositionFix,
+                                        Odometer, Nhc)}
 
 __all__ = ["Measurement", "Schedule", "TYPES", "GnssPosition", "GnssVelocity", "PositionFix", "Zupt",
-           "BaroAltitude", "Heading"]
+           "BaroAltitude", "Heading", "Odometer", "Nhc"]

@@ -154,12 +154,28 @@ class Measurement:
     #: May the truth's error be Gauss-Markov (``tau``)?
     CORRELATED: ClassVar[bool] = False
 
+    #: Does it take a lever arm (``lever_arm``, ``lever_arm_sigma``)?
+    LEVER_ARM: ClassVar[bool] = False
+    #: Does it refer to the vehicle frame (the IMU's mounting enters it)?
+    VEHICLE_FRAME: ClassVar[bool] = False
+
     label: str
     sigma: np.ndarray
     sigma_assumed: np.ndarray
     schedule: Schedule
     tau_s: float | None = None
     where: str = "measurement"
+    #: The nominal lever arm of the aid's point from the IMU, body frame (m); None: zero.
+    lever_arm: np.ndarray | None = None
+    #: 1-sigma of the lever arm's error per body axis (m), a random constant; None: none.
+    lever_arm_sigma: np.ndarray | None = None
+    #: 1-sigma of a scale-factor error (a fraction), a random constant; None: none.
+    scale_factor_sigma: float | None = None
+
+    @property
+    def lever_arm_b(self) -> np.ndarray:
+        """The nominal lever arm (3,), zero when none is given."""
+        return np.zeros(3) if self.lever_arm is None else np.asarray(self.lever_arm, float)
 
     @classmethod
     def dim_of(cls) -> int:
@@ -188,8 +204,18 @@ class Measurement:
         """H on the navigation error state at the reference samples, shape (T, dim, n_states)."""
         raise NotImplementedError
 
+    def install_H(self, ref, *, earth) -> dict:
+        """Its sensitivity to its installation's random constants at the reference samples:
+        ``{term: (T, dim, k)}`` for the terms it has (``lever_arm`` (k = 3), ``scale_factor``
+        (1), ``mount_misalignment`` (3)); default: none (:mod:`covana.aided.installation`)."""
+        return {}
+
     def check_path(self, path, times_s: np.ndarray) -> None:
         """Refuse a schedule the path does not allow (a ZUPT while moving); default: any."""
+        return None
+
+    def path_note(self, path, times_s: np.ndarray) -> str | None:
+        """A one-line note on a path the model fits badly (NHC on a banked turn); default: none."""
         return None
 
 
