@@ -165,6 +165,8 @@ def _run_analysis(args, path, sensor, baro, times):
                           progress=_progress_bar(path))
         if a.design.unmodelled_note():
             note(a.design.unmodelled_note(a.sigma_ratio()))
+        for text in a.info.get("notes", ()):  # a measurement the path fits badly (NHC on a banked turn)
+            note(text)
     else:
         from covana.lincov.propagate import analyse
 
