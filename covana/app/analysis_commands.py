@@ -271,6 +271,8 @@ def cmd_budget(args) -> int:
 
     rank_by = getattr(args, "rank_by", "horiz_m")
     check_rank_by(rank_by, _budget_quantities(args))  # before any work: the quantities need no analysis
+    if getattr(args, "choices", False):
+        return _budget_choices(args, rank_by)
     a = _analyse(args, args.times)
     check_rank_by(rank_by, budget_quantities(a))
     df = budget(a, by=args.by)
@@ -291,6 +293,42 @@ def cmd_budget(args) -> int:
             print("\n" + (key if md else fill(key)))
     else:
         _emit(df, args.format)
+    return 0
+
+
+def _budget_choices(args, quantity: str) -> int:
+    """``budget --choices``: estimate, consider or ignore each installation term
+    (:func:`covana.aided.consider.choice_costs`), one row per term and choice."""
+    from covana.aided.consider import choice_costs, installation_terms
+    from covana.app.terminal import Column, format_value, render
+
+    aiding = _aiding(args)
+    if aiding is None:
+        raise CovanaValueError("--choices: expected --aiding FILE.toml (the filter whose choices are costed)")
+    if not installation_terms(aiding):
+        raise CovanaValueError(f"--choices: {aiding.source} has no installation term to choose for (a "
+                               f"lever_arm_sigma, an odometer scale_factor or [vehicle] mount_misalignment)")
+    path, sensor = _load_case(args, args.times)
+    baro = _baro(args, path)
+    t = float(np.max(args.times))
+    _check_analysis(args, path, sensor, 1, option="--times", baro=baro)
+    df = choice_costs(path, sensor, aiding, time_s=t, quantity=quantity, dt_s=getattr(args, "dt_s", None),
+                      baro=baro)
+    if args.format not in ("table", "md"):
+        _emit(df.assign(time_s=t, quantity=quantity), args.format)
+        return 0
+    head = (f"what estimating, considering or ignoring each installation term costs: {quantity} at {t:g} s "
+            f"({aiding.name}, {args.imu} on {args.scenario}); the rest of the filter as the file has it")
+    unit = quantity.rsplit("_", 1)[-1] if "_" in quantity else ""
+    cols = [Column(f"true\n{unit}", [format_value(v) for v in df.true], group="v"),
+            Column(f"design\n{unit}", [format_value(v) for v in df.design], group="v"),
+            Column("ratio\ntrue/design", [format_value(v) for v in df.ratio], group="v"),
+            Column("excess over\nestimate %", [format_value(v) for v in df.excess_percent], group="v")]
+    keys = [Column("term", list(df.term), align="left"), Column("choice", list(df.choice), align="left")]
+    print(fill(head))
+    print(render(keys, cols).rstrip("\n"))
+    print(fill("consider: a filter state carried with its correlations, never corrected (Schmidt-Kalman); "
+               "ignore: not in the filter, so its design is optimistic by the ratio"))
     return 0
 
 

@@ -129,6 +129,11 @@ def build_parser() -> opt.OneLineParser:
     p.add_argument("--rank-by", default="horiz_m", metavar="QUANTITY",
                    help="the table's sources in order of their share of this quantity's variance, with a "
                         "percent column (a budget quantity such as pos_d_m or heading_arcsec); default horiz_m")
+    p.add_argument("--choices", action="store_true",
+                   help="with --aiding: instead of the budget, what estimating, considering (carried, never "
+                        "corrected) or ignoring each installation term (lever arms, odometer scale factor, "
+                        "mounting) costs, as the true and design 1-sigma of the --rank-by quantity at the last "
+                        "--times")
     p.add_argument("--format", choices=("table", "csv", "json", "md"), default="table")
     p.set_defaults(func=cmd_budget)
 
