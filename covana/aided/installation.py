@@ -29,6 +29,7 @@ parameter source               ``[filter] estimate`` name        axes       unit
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -144,7 +145,8 @@ MAX_LEVER_ARM_M = 100.0
 
 def check_lever_arm(l_b: np.ndarray, name: str) -> None:
     """Refuse a lever arm longer than :data:`MAX_LEVER_ARM_M`."""
-    length = float(np.linalg.norm(l_b))
+    length = math.hypot(*(float(x) for x in l_b))  # no overflow of the squares (1e200 m an axis)
     if not length <= MAX_LEVER_ARM_M:
+        shown = f"{length:g}" if f"{length:g}" != f"{MAX_LEVER_ARM_M:g}" else repr(length)  # 100.0000005
         raise CovanaValueError(f"{name}: expected a lever arm of at most {MAX_LEVER_ARM_M:g} m from the IMU, "
-                               f"found {length:g} m")
+                               f"found {shown} m")
