@@ -273,8 +273,6 @@ def test_cli_refusal_leaves_an_existing_output_file_as_it_was(tmp_path, capsys, 
     assert out.read_text() == "time_s,pos_n_m\n0,1\n"
 
 
-@pytest.mark.xfail(strict=True, reason="covana/app/case_check.py notes the estimated work (counted over the "
-                   "whole 41 h path, about 12 min) before the odometer's check_path refuses the path: two lines")
 def test_cli_odometer_on_the_builtin_stationary_in_one_line(tmp_path, capsys, monkeypatch):
     aiding = tmp_path / "odo.toml"
     aiding.write_text('[[measurement]]\ntype = "odometer"\nsigma = "0.05 m/s"\nrate = "10 Hz"\n')

@@ -152,6 +152,7 @@ class FilterDesign:
         consider = tuple(consider)
         for name in tuple(estimate) + consider:
             considered = name in consider
+            verb = "consider" if considered else "estimate"
             if considered:
                 where = where.replace("filter.estimate", "filter.consider")
             term = name.rsplit(".", 1)[-1]
@@ -167,11 +168,11 @@ class FilterDesign:
                 continue
             if name not in valid:
                 if term in INSTALL_UNITS:
-                    key = {"lever_arm": "lever_arm_sigma", "scale_factor": "scale_factor",
-                           "mount_misalignment": "[vehicle] mount_misalignment"}[term]
-                    raise CovanaValueError(f"{where}: cannot estimate {name!r}: the aiding gives it no 1-sigma "
-                                           f"(the measurement's {key}), so it is no error source; valid terms: "
-                                           f"{', '.join(valid) if valid else 'none'}")
+                    raise CovanaValueError(
+                        f"{where}: cannot {verb} {name!r}: no installation term of that name has a 1-sigma in the "
+                        f"aiding (a lever arm needs its measurement's lever_arm_sigma, the odometer's scale factor "
+                        f"its scale_factor, the mounting [vehicle] mount_misalignment); valid terms: "
+                        f"{', '.join(valid) if valid else 'none'}")
                 multi = [s for s in truth.noise if s.source == name]
                 if multi and all(s.model != "white" for s in multi):
                     why = (f"{name} is {len(multi)} Gauss-Markov processes per axis; estimate gyro.bias or a "
@@ -181,7 +182,7 @@ class FilterDesign:
                 else:
                     why = (f"sensor {getattr(truth.sensor, 'name', '?')!r} (and filter.assumed) has no such "
                            f"term, or it is zero; give it in [filter.assumed]")
-                raise CovanaValueError(f"{where}: cannot estimate {name!r}: {why}; valid terms: "
+                raise CovanaValueError(f"{where}: cannot {verb} {name!r}: {why}; valid terms: "
                                        f"{', '.join(valid) if valid else 'none'}")
             idx = [k for k, p in enumerate(truth.parameters) if p.source == name and p.kind == "input"]
             if idx:

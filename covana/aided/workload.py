@@ -27,10 +27,12 @@ def aided_counts(path, sensor, aiding, dt_s, *, baro, name: str):
     n_updates = sum(m.schedule.count(T, where=m.where) for m in aiding.measurements)
     if n_updates <= COUNT_EXACTLY_BELOW:  # the distinct times (updates of several aids may coincide)
         times = [m.schedule.times(T, where=m.where) for m in aiding.measurements]
+        for m, t in zip(aiding.measurements, times):  # a ZUPT while moving, an odometer that never moves:
+            m.check_path(path, t)                      # refused before a note on the work
         at = np.unique(np.concatenate(times)) if times else np.zeros(0)
     else:  # too many to make here (3.2e9 for a 366-day GNSS at 100 Hz): at most one event an update
         at = None
-    return dt_s, (design.n, truth.n_params, len(truth.noise) + len(aiding.measurements), n_updates, at)
+    return dt_s, (design.n, design.n_params, len(truth.noise) + len(aiding.measurements), n_updates, at)
 
 
 def aided_workload(path, sensor, aiding, *, dt_s, n_outputs: int, baro, by: str = "memory",

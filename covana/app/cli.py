@@ -48,7 +48,7 @@ from covana.errors import CovanaError
 
 
 #: Help of the SCENARIO and --imu arguments.
-SCENARIO_HELP = ("built-in scenario (stationary, flight, ballistic: covana trajectory --list) or trajectory "
+SCENARIO_HELP = ("built-in scenario (stationary, flight, ballistic, drive: covana trajectory --list) or trajectory "
                  "TOML/CSV file (format: docs/trajectory-format.md)")
 IMU_HELP = (f"catalogue sensor (dtg-t100, fog-910, nav-rlg, tactical-mems, ...) or sensor TOML file "
             f"(format: {opt.SENSOR_FORMAT_DOC}); required")

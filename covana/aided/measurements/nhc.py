@@ -55,5 +55,5 @@ class Nhc(Measurement):
         if not bad.any():
             return None
         k = int(np.flatnonzero(bad)[0])
-        return (f"{self.label}: the path is not a ground vehicle's at {t[k]:g} s (roll {roll[k]:.3g} deg, climb "
-                f"{climb[k]:.3g} deg, sideways {side[k].max():.3g} m/s): the constraints are taken as true there")
+        return (f"{self.label}: the path is not a ground vehicle's at {t[k]:g} s (roll {roll[k]:.2f} deg, climb "
+                f"{climb[k]:.2f} deg, sideways {side[k].max():.3g} m/s): the constraints are taken as true there")
