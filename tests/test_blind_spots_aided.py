@@ -44,20 +44,20 @@ ALL_MOVING = [{"type": "gnss_position", "sigma": "2 m", "rate": "1 Hz"},
               {"type": "baro_altitude", "sigma": "3 m", "rate": "1 Hz"},
               {"type": "heading", "sigma": "1 deg", "rate": "1 Hz"},
               {"type": "position_fix", "sigma": "5 m", "times": [5, 15]}]
-#: The types the covariance analysis has and the Monte Carlo does not simulate yet (issue 18).
-NOT_SIMULATED = {"odometer", "nhc"}
+#: The types the Monte Carlo simulates by their nonlinear functions (issue 18).
+NONLINEAR = {"odometer", "nhc"}
 
 
 @pytest.mark.parametrize("baro_tau_s", [100.0, None])
 def test_every_measurement_type_passes_the_rows_check(baro_tau_s):
     """Every type the Monte Carlo simulates (the ZUPT at rest, the others on the first 20 s of
     the flight: accelerating, climbing) passes the check, with and without the baro state."""
-    assert {m["type"] for m in ALL_MOVING} | {"zupt"} | NOT_SIMULATED == set(TYPES)
+    assert {m["type"] for m in ALL_MOVING} | {"zupt"} | NONLINEAR == set(TYPES)
     _case(aiding_from_dict({"measurement": ALL_MOVING}), "flight", baro_tau_s=baro_tau_s)
-    for kind in sorted(NOT_SIMULATED):  # refused before any run, in one line naming the type
-        m = {"type": kind, "sigma": "0.1 m/s", "rate": "1 Hz"}
-        with pytest.raises(CovanaValueError, match=f"does not simulate a '{kind}' measurement yet"):
-            _case(aiding_from_dict({"measurement": [m]}), "flight", baro_tau_s=baro_tau_s)
+    # the installation's types are simulated by their nonlinear functions (covana.montecarlo.measure),
+    # not by output rows: they pass the plan with no rows check
+    _case(aiding_from_dict({"measurement": [{"type": k, "sigma": "0.1 m/s", "rate": "1 Hz"} for k in NONLINEAR]}),
+          "flight", baro_tau_s=baro_tau_s)
     _case(aiding_from_dict({"measurement": [{"type": "zupt", "sigma": "0.01 m/s", "rate": "1 Hz"}]}),
           baro_tau_s=baro_tau_s)
 
@@ -135,15 +135,18 @@ CHANGES = {
                                "aiding.measurements.position_fix"),
     (Aiding, "filter"): (_in_filter(estimate=()), "aiding.filter.estimate"),
 }
-#: Fields the aided Monte Carlo refuses today (the covariance analysis has them: issue 18):
-#: a changed one is refused before any manifest is written, naming what is not simulated.
-REFUSED = {
-    (Measurement, "lever_arm"): (_in_measurement(0, lever_arm=np.array([1.0, 0.0, 0.0])), "lever arm"),
-    (Measurement, "lever_arm_sigma"): (_in_measurement(0, lever_arm_sigma=np.full(3, 0.1)), "lever arm"),
-    (Measurement, "scale_factor_sigma"): (_in_measurement(0, scale_factor_sigma=1e-3), "scale factor"),
-    (FilterSpec, "consider"): (_in_filter(consider=("accel.bias",)), "consider states"),
-    (Aiding, "mount_sigma_rad"): (lambda a: dataclasses.replace(a, mount_sigma_rad=np.full(3, 1e-3)), "mounting"),
-}
+#: The installation's fields (issue 18), in the manifest since the Monte Carlo simulates them.
+CHANGES.update({
+    (Measurement, "lever_arm"): (_in_measurement(0, lever_arm=np.array([1.0, 0.0, 0.0])),
+                                 "aiding.measurements.gnss_position.lever_arm"),
+    (Measurement, "lever_arm_sigma"): (_in_measurement(0, lever_arm_sigma=np.full(3, 0.1)),
+                                       "aiding.measurements.gnss_position.lever_arm_sigma"),
+    (Measurement, "scale_factor_sigma"): (_in_measurement(0, scale_factor_sigma=1e-3),
+                                          "aiding.measurements.gnss_position.scale_factor_sigma"),
+    (FilterSpec, "consider"): (_in_filter(consider=("accel.bias",)), "aiding.filter.consider"),
+    (Aiding, "mount_sigma_rad"): (lambda a: dataclasses.replace(a, mount_sigma_rad=np.full(3, 1e-3)),
+                                  "aiding.mount_sigma_rad"),
+})
 FIELDS = [(cls, f.name) for cls in (Schedule, Measurement, FilterSpec, Aiding) for f in dataclasses.fields(cls)]
 
 
@@ -156,9 +159,7 @@ def _manifest(aiding):
 def test_every_field_of_the_aiding_has_a_change_here():
     """A new field of a schedule, a measurement, the filter or the aiding fails here until its
     change (and the manifest key it must reach) is added to CHANGES."""
-    known = set(CHANGES) | set(REFUSED)
-    assert set(FIELDS) == known and not set(CHANGES) & set(REFUSED), sorted(
-        f"{c.__name__}.{n}" for c, n in set(FIELDS) ^ known)
+    assert set(FIELDS) == set(CHANGES), sorted(f"{c.__name__}.{n}" for c, n in set(FIELDS) ^ set(CHANGES))
 
 
 @pytest.mark.parametrize("cls, name", FIELDS, ids=[f"{c.__name__}.{n}" for c, n in FIELDS])
@@ -166,11 +167,6 @@ def test_a_changed_field_is_refused_on_resume(tmp_path, cls, name):
     """For every field: the changed aiding's manifest differs from the folder's at that
     field's key, and the folder is refused naming it, untouched; a field that changes no
     number (a name, a file name for messages) leaves the manifest as it was."""
-    if (cls, name) in REFUSED:
-        change, words = REFUSED[(cls, name)]
-        with pytest.raises(CovanaValueError, match=f"Monte Carlo.*{words}"):
-            _case(change(BASE))
-        return
     change, key = CHANGES[(cls, name)]
     changed = change(BASE)
     assert repr(changed) != repr(BASE)  # the change is real (repr: == of arrays is ambiguous)

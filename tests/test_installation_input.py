@@ -418,7 +418,7 @@ def test_nhc_on_the_flight_notes_where_the_path_is_no_ground_vehicles(tmp_path, 
 
 
 # -------------------------------------------------------------------------------------------------
-# 5. the Monte Carlo refuses what it does not simulate yet
+# 5. the Monte Carlo takes the installation to its runs (covana.montecarlo.measure)
 
 
 @pytest.fixture
@@ -436,25 +436,23 @@ def no_runs(monkeypatch):
     return started
 
 
-@pytest.mark.parametrize("text, key", [
-    (None, "vehicle.mount_misalignment"),
-    ('[[measurement]]\ntype = "gnss_position"\nsigma = "2 m"\nrate = "1 Hz"\nlever_arm = ["1 m", "0 m", "-1 m"]\n',
-     "measurement[0] (gnss_position)"),
-    ('[[measurement]]\ntype = "gnss_position"\nsigma = "2 m"\nrate = "1 Hz"\n'
-     '[[measurement]]\ntype = "nhc"\nsigma = "0.1 m/s"\nrate = "10 Hz"\n', "measurement[1] (nhc)"),
-    ('[[measurement]]\ntype = "gnss_position"\nsigma = "2 m"\nrate = "1 Hz"\n[filter]\nconsider = ["gyro.bias"]\n',
-     "filter.consider"),
+@pytest.mark.parametrize("text", [
+    None,
+    '[[measurement]]\ntype = "gnss_position"\nsigma = "2 m"\nrate = "1 Hz"\nlever_arm = ["1 m", "0 m", "-1 m"]\n',
+    '[[measurement]]\ntype = "gnss_position"\nsigma = "2 m"\nrate = "1 Hz"\n'
+    '[[measurement]]\ntype = "nhc"\nsigma = "0.1 m/s"\nrate = "10 Hz"\n',
+    '[[measurement]]\ntype = "gnss_position"\nsigma = "2 m"\nrate = "1 Hz"\n[filter]\nconsider = ["gyro.bias"]\n',
 ], ids=["car-example", "lever-arm", "nhc", "consider"])
-def test_validate_refuses_the_installation_before_any_run(tmp_path, capsys, monkeypatch, no_runs, text, key):
+def test_validate_takes_the_installation_to_the_runs(tmp_path, capsys, monkeypatch, no_runs, text):
+    """The car example, a lever arm, NHC and a consider state pass every check of the aided
+    Monte Carlo's plan and reach its runs (stopped here by the stand-in runner)."""
     aiding, scen = CAR, "drive"  # the brief's command; the others on the flight (built in 0.1 s)
     if text is not None:
         aiding, scen = tmp_path / "a.toml", "flight"
         aiding.write_text(text)
     code, out, err = _cli(capsys, monkeypatch, "validate", scen, "--imu", "tactical-mems", "--runs", "2",
                           "--times", "60", "--workers", "1", "--aiding", str(aiding))
-    assert code == 2 and out == "", err
-    assert "Monte Carlo" in _error_line(err, aiding, key)
-    assert not no_runs
+    assert code == 2 and "a run started" in err and no_runs == [True], err
 
 
 def test_validate_with_a_supported_aiding_reaches_the_runs(tmp_path, capsys, monkeypatch, no_runs):

@@ -48,6 +48,9 @@ from covana.montecarlo.campaign import CHUNK_RUNS, Campaign, MonteCarloResult
 DEFAULT_FILTER_STEP_S = 1.0
 #: The spawn-key suffix of the measurement-noise generator of a chunk.
 _NOISE_KEY = 1 << 30
+#: The spawn-key suffix of the installation's generator of a chunk (lever arms, scale
+#: factor, mounting: drawn apart, so the sensor's and the noise's draws are unchanged).
+_INSTALL_KEY = (1 << 30) + 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,13 +77,16 @@ def _measurement_plan(ac: AidedCampaign, path, K: int, rate: float):
     """Per measurement: its IMU sample indices within [0, K] (on the IMU grid).  Its H is
     checked against the output rows the simulated residual is taken from (``check_rows``)."""
     from covana.montecarlo.ekf import check_rows, measurement_rows
+    from covana.montecarlo.measure import simulated_here
 
     out = []
     for m in ac.aiding.measurements:
-        measurement_rows(m)
+        here = simulated_here(m)  # by its nonlinear function (covana.montecarlo.measure), not output rows
+        if not here:
+            measurement_rows(m)
         t = m.schedule.times(path.duration_s, where=m.where)
         m.check_path(path, t)
-        if len(t):
+        if len(t) and not here:
             check_rows(m, path.evaluate(t[np.unique(np.linspace(0, len(t) - 1, min(len(t), 8)).astype(int))]),
                        9 if ac.campaign.baro_tau_s is None else 10, earth=_earth())
         k = np.rint(t * rate)
@@ -150,8 +156,12 @@ def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes, *, recorder=None) -> l
         after the update at an update time; ``"updates"`` the number of
         measurement updates made.
     """
+    from covana.aided.closed_loop import update_maps
+    from covana.aided.installation import MOUNT_SOURCE
+    from covana.montecarlo import measure
     from covana.montecarlo.corrupt import initial_state
     from covana.montecarlo.ekf import AidedEkf, measurement_rows, nav_reference
+    from covana.nav import frames
     from covana.nav.strapdown import navigate
     from covana.units import ARCSEC
 
@@ -176,14 +186,37 @@ def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes, *, recorder=None) -> l
         _cp._sample_chunk(c, s, n_, dtheta[:, a:b], dv[:, a:b], None if h_baro is None else h_baro[:, a:b],
                           keep_b={j: x[:, a:b] for j, x in keep.items()})
         for s, n_, a, b in zip(seed_seqs, sizes, edges[:-1], edges[1:])])
+    # the installation's truth per run, from each chunk's own generator
+    inst = design.install
+    Pi = inst.n if inst is not None else 0
+    inst_true = np.concatenate([
+        measure.sample_installation(np.random.default_rng(np.random.SeedSequence(
+            s.entropy, spawn_key=tuple(s.spawn_key) + (_INSTALL_KEY,))), inst, n_) if Pi else np.zeros((n_, 0))
+        for s, n_ in zip(seed_seqs, sizes)])
+    mount_cols = inst.sources.get(MOUNT_SOURCE, []) if Pi else []
+    q_vb = None
+    if mount_cols:
+        # the path is the vehicle's; the IMU is mounted at m: it senses C_bv times the path's
+        # rates and specific force (the sensor errors, drawn in the IMU's axes, rotated with
+        # them: a second-order difference) and its true attitude is C_nv C_vb
+        q_vb = frames.rotvec_to_quat(-inst_true[:, mount_cols])
+        C_bv = np.swapaxes(frames.quat_to_dcm(q_vb), 1, 2)
+        dtheta[...] = np.einsum("bij,kbj->kbi", C_bv, dtheta)
+        dv[...] = np.einsum("bij,kbj->kbi", C_bv, dv)
     ref0 = path.evaluate(np.array([0.0]))
     state = initial_state(ref0, st.sources, values)
+    if q_vb is not None:
+        from covana.nav.state import NavState
+
+        state = NavState(lat_rad=state.lat_rad, lon_rad=state.lon_rad, h_m=state.h_m, v_n=state.v_n,
+                         q_nb=frames.quat_multiply(state.q_nb, q_vb), a_c=state.a_c)
     # the truth's values in the filter's parameter order
     by_label = {p.label: i for i, p in enumerate(st.sources.parameters)}
-    values_iz = np.zeros((B, truth.n_params))
+    values_iz = np.zeros((B, design.n_params))
     for j, p in enumerate(truth.parameters):
         if p.label in by_label:
             values_iz[:, j] = values[:, by_label[p.label]]
+    values_iz[:, truth.n_params:] = inst_true
     P0 = design.initial_covariance(float(ref0.lat_rad[0]), float(ref0.h_m[0]), ref0.C_nb[0], ref0.euler_rad[0],
                                    earth=_earth())
     ekf = AidedEkf(design, P0, B, baro=st.baro)
@@ -191,7 +224,8 @@ def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes, *, recorder=None) -> l
     plan = _measurement_plan(ac, path, K, rate)
     noise = [np.concatenate(parts, axis=1) for parts in zip(*[
         _sample_measurement_noise(ac, s, nr, plan, dt) for s, nr in zip(seed_seqs, sizes)])] if ms else []
-    rows = [measurement_rows(m) for m in ms]
+    here = [measure.simulated_here(m) for m in ms]
+    rows = [None if h else measurement_rows(m) for m, h in zip(ms, here)]
     R = [np.diag(np.asarray(m.sigma_assumed, float) ** 2) for m in ms]
     due: dict[int, list] = {}
     for i, k in enumerate(plan):
@@ -203,6 +237,7 @@ def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes, *, recorder=None) -> l
     bounds = np.unique(np.concatenate([[0, K], np.arange(0, K, step), out_k, *plan]).astype(np.int64))
     extra = design.quantities()
     col = {int(r): i for i, r in enumerate(ekf.rows)}
+    inst_col = {int(r): int(k) for r, k in zip(ekf.inst_rows, ekf.inst_params)}
     # per estimated noise-term row: (its column in the compensation, its truth source, its axis)
     noise_col = {}
     for t in design.terms:
@@ -212,23 +247,45 @@ def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes, *, recorder=None) -> l
     names = list(QUANTITIES) + [q for q, _, _ in extra]
     rec = {q: np.empty((len(out_k), B)) for q in names}
 
+    def errors(state, t):
+        """The navigation errors, the attitude's against the IMU's true attitude C_nv C_vb."""
+        if q_vb is None:
+            return _errors_now(state, path, t)
+        from covana.nav.state import NavState
+
+        rel = NavState(lat_rad=state.lat_rad, lon_rad=state.lon_rad, h_m=state.h_m, v_n=state.v_n,
+                       q_nb=frames.quat_multiply(state.q_nb, frames.quat_conjugate(q_vb)), a_c=state.a_c)
+        return _errors_now(rel, path, t)
+
     def at(k, state):
         t = k * dt
         for i, j in due.get(k, ()):
-            r, sign = rows[i]
-            e = _errors_now(state, path, t)[:, list(r)]
-            e = e * np.array([ARCSEC if q >= 6 else 1.0 for q in r])
-            z = sign * e - noise[i][j]
-            H = ms[i].H(nav_reference(state), n, earth=_earth())
+            if here[i]:
+                ref_t = path.evaluate(np.array([t]))
+                e = errors(state, t)
+                e[:, 6:] *= ARCSEC
+                ins = measure.installed(ms[i], inst, values_iz[:, truth.n_params:], ekf.inst_comp, B)
+                z = measure.residual(ms[i], state, ref_t, e, ins, _earth()) - noise[i][j]
+                _, w_ib = measure.true_imu(ref_t, ins.C_vb_true, _earth())
+                H, _ = update_maps(ms[i], design, nav_reference(state, w_ib, earth=_earth()), earth=_earth())
+            else:
+                r, sign = rows[i]
+                e = errors(state, t)[:, list(r)]
+                e = e * np.array([ARCSEC if q >= 6 else 1.0 for q in r])
+                z = sign * e - noise[i][j]
+                H = ms[i].H(nav_reference(state), n, earth=_earth())
             state = ekf.feedback(state, ekf.update(H, z, R[i]))
         if k in slot:
             s = slot[k]
-            e = _errors_now(state, path, t)
+            e = errors(state, t)
             for qi, q in enumerate(QUANTITIES):
                 rec[q][s] = e[:, qi]
             terms = {}
             for q, row, scale in extra:
-                if row in col:
+                if row in inst_col:
+                    ci = inst_col[row]
+                    true, est = inst_true[:, ci], ekf.inst_comp[:, ci]
+                elif row in col:
                     ci = col[row]
                     true, est = values_iz[:, ekf.params[ci]], ekf.comp[:, ci]
                 else:
@@ -304,12 +361,6 @@ def aided_case(scenario, sensor, aiding, times_s, *, rate_hz: float, dt_filter_s
     _cp._check_on_grid(c, g)
     ac = AidedCampaign(c, aiding, float(dt_filter_s))
     _, design, _ = _design(ac, g.path)  # refuse a bad filter before any worker starts
-    if aiding.mount_sigma_rad is not None:
-        raise CovanaValueError(f"{aiding.source}: vehicle.mount_misalignment: the Monte Carlo does not simulate the "
-                               f"IMU's mounting yet (the covariance analysis does)")
-    if design.considered:
-        raise CovanaValueError(f"{aiding.source}: filter.consider: the Monte Carlo's filter does not carry consider "
-                               f"states yet (the covariance analysis does); found {', '.join(design.considered)}")
     return ac, g, design, _measurement_plan(ac, g.path, int(g.steps), rate_hz)
 
 

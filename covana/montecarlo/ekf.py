@@ -47,7 +47,7 @@ from covana.nav.earth import WGS84
 from covana.nav.state import NavState
 
 
-def batched_joseph(P, H, R):
+def batched_joseph(P, H, R, mask=None):
     """Joseph-form update of N covariances at once.
 
     Parameters
@@ -55,6 +55,9 @@ def batched_joseph(P, H, R):
     P : ndarray (N, n, n)
     H : ndarray (N, d, n)
     R : ndarray (d, d)
+    mask : ndarray (n,), optional
+        Multiplies the gain's rows: 0 on a consider state (never corrected; the
+        Schmidt-Kalman filter, :func:`covana.aided.riccati.joseph_update`).
 
     Returns
     -------
@@ -66,16 +69,24 @@ def batched_joseph(P, H, R):
     S = H @ PHt + R[None]
     S = 0.5 * (S + np.swapaxes(S, 1, 2))
     K = np.swapaxes(np.linalg.solve(S, np.swapaxes(PHt, 1, 2)), 1, 2)
+    if mask is not None:
+        K = K * np.asarray(mask, float)[None, :, None]
     A = np.eye(P.shape[1])[None] - K @ H
     Pp = A @ P @ np.swapaxes(A, 1, 2) + K @ R[None] @ np.swapaxes(K, 1, 2)
     return K, 0.5 * (Pp + np.swapaxes(Pp, 1, 2))
 
 
-def nav_reference(state: NavState):
+def nav_reference(state: NavState, omega_ib_b=None, *, earth=WGS84):
     """A trajectory-like view of N navigation states (one "time" per realisation), for
-    :func:`covana.lincov.propagate.output_map` and the measurements' ``H``."""
-    return SimpleNamespace(time_s=np.zeros(state.n), lat_rad=state.lat_rad, lon_rad=state.lon_rad,
-                           h_m=state.h_m, v_n=state.v_n, C_nb=state.C_nb, euler_rad=state.euler_rad)
+    :func:`covana.lincov.propagate.output_map` and the measurements' ``H``; with the body's
+    inertial rate ``omega_ib_b`` (N, 3), its rate relative to the navigated frame
+    omega_nb_b = omega_ib_b - C_bn (omega_ie_n + omega_en_n) too (a lever arm's H needs it)."""
+    ref = SimpleNamespace(time_s=np.zeros(state.n), lat_rad=state.lat_rad, lon_rad=state.lon_rad,
+                          h_m=state.h_m, v_n=state.v_n, C_nb=state.C_nb, euler_rad=state.euler_rad)
+    if omega_ib_b is not None:
+        w_in = earth.omega_ie_n(state.lat_rad) + earth.omega_en_n(state.lat_rad, state.h_m, state.v_n)
+        ref.omega_nb_b = omega_ib_b - np.einsum("nji,nj->ni", state.C_nb, w_in)
+    return ref
 
 
 class AidedEkf:
@@ -104,10 +115,18 @@ class AidedEkf:
         self.n_nav, self.n = design.n_nav, design.n
         self.N = int(n_runs)
         self.P = np.broadcast_to(np.asarray(P0, float), (self.N, self.n, self.n)).copy()
-        #: truth parameter index and filter row of every estimated constant
-        const = [t for t in design.terms if t.kind == "constant"]
-        self.params = np.array([p for t in const for p in t.params], dtype=int)
-        self.rows = np.array([r for t in const for r in t.rows], dtype=int)
+        #: truth parameter index and filter row of every estimated sensor constant (the
+        #: installation's, after the sensor's parameters, are kept apart: they compensate
+        #: the measurements' prediction, not the IMU)
+        P_sensor = design.truth.n_params
+        const = [(p, r) for t in design.terms if t.kind == "constant" for p, r in zip(t.params, t.rows)]
+        self.params = np.array([p for p, _ in const if p < P_sensor], dtype=int)
+        self.rows = np.array([r for p, r in const if p < P_sensor], dtype=int)
+        #: the installation's: its parameter index (within the installation), filter row, estimate (N, Pi)
+        self.inst_params = np.array([p - P_sensor for p, _ in const if p >= P_sensor], dtype=int)
+        self.inst_rows = np.array([r for p, r in const if p >= P_sensor], dtype=int)
+        self.inst_comp = np.zeros((self.N, design.install.n if design.install is not None else 0))
+        self.mask = design.gain_mask
         #: the compensation of each estimated constant (N, n_est), SI
         self.comp = np.zeros((self.N, len(self.params)))
         noise = [t for t in design.terms if t.kind == "noise"]
@@ -166,18 +185,20 @@ class AidedEkf:
         if self.params.size:
             B = self.design.truth.coupling(dtheta_mid / dt_imu, f_b)[..., self.params]  # (N, 7, n_est)
             GB[:, :, self.params] = G @ B
-        Phi, Qd = self.design.step_model(F, GB, G, np.full(self.N, float(dt)))
+        Phi, Qd = self.design.step_model(F, self.design.pad_inputs(GB), G, np.full(self.N, float(dt)))
         P = Phi @ self.P @ np.swapaxes(Phi, 1, 2) + Qd
         self.P = 0.5 * (P + np.swapaxes(P, 1, 2))
 
     # -- measurement update and feedback ------------------------------------------------------
     def update(self, H_nav, z, R):
         """One measurement: the estimate of the error state (N, n_f) from the residual
-        ``z`` (N, d) with ``H_nav`` (N, d, n_nav) and the assumed R (d, d)."""
-        N, d, _ = H_nav.shape
-        H = np.zeros((N, d, self.n))
-        H[:, :, :self.n_nav] = H_nav
-        K, self.P = batched_joseph(self.P, H, R)
+        ``z`` (N, d) with ``H_nav`` (N, d, n_nav), or the filter's whole H (N, d, n_f), and
+        the assumed R (d, d); the consider states' gain rows are zero."""
+        N, d, n_h = H_nav.shape
+        H = H_nav if n_h == self.n else np.zeros((N, d, self.n))
+        if n_h != self.n:
+            H[:, :, :self.n_nav] = H_nav
+        K, self.P = batched_joseph(self.P, H, R, self.mask)
         self.updates += 1
         return np.einsum("nid,nd->ni", K, z)
 
@@ -194,6 +215,8 @@ class AidedEkf:
             self.comp = self.comp + x_hat[:, self.rows]
         if self.noise_rows.size:
             self.noise_comp = self.noise_comp + x_hat[:, self.noise_rows]
+        if self.inst_rows.size:
+            self.inst_comp[:, self.inst_params] += x_hat[:, self.inst_rows]
         return out
 
 
@@ -204,14 +227,8 @@ def measurement_rows(m):
              "gnss_velocity": ((3, 4, 5), 1.0), "zupt": ((3, 4, 5), 1.0),
              "baro_altitude": ((2,), -1.0), "heading": ((11,), 1.0)}
     if m.TYPE not in table:
-        raise CovanaValueError(f"{m.where}: the Monte Carlo does not simulate a {m.TYPE!r} measurement yet (the "
-                               f"covariance analysis does); types: {', '.join(table)}")
-    if getattr(m, "lever_arm", None) is not None or getattr(m, "lever_arm_sigma", None) is not None:
-        raise CovanaValueError(f"{m.where}: the Monte Carlo does not simulate a lever arm yet (the covariance "
-                               f"analysis does); leave lever_arm and lever_arm_sigma out to run it")
-    if getattr(m, "scale_factor_sigma", None) is not None:
-        raise CovanaValueError(f"{m.where}: the Monte Carlo does not simulate a measurement's scale factor yet (the "
-                               f"covariance analysis does)")
+        raise CovanaValueError(f"{m.where}: the Monte Carlo does not simulate a {m.TYPE!r} measurement by its "
+                               f"output rows (covana.montecarlo.measure does); types: {', '.join(table)}")
     return table[m.TYPE]
 
 
