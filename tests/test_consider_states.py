@@ -176,3 +176,21 @@ def test_budget_choices_on_the_command_line(capsys, monkeypatch):
     assert main(["budget", "drive", "--imu", "tactical-mems", "--times", "20", "--choices"]) == 2
     err = capsys.readouterr().err.strip()
     assert "--choices" in err and "--aiding" in err and "\n" not in err
+
+
+def test_the_study_report_gets_the_choice_table(town):
+    """An aided scenario with installation terms gets the table in the study report (the
+    study's first sensor, horizontal DRMS at its last time); one without gets none."""
+    from covana.report.document import ReportDocument
+    from covana.report.study_report import _installation_choices
+
+    doc = ReportDocument("t")
+    aiding = _aiding(["gyro.bias", "accel.bias", "gnss_position.lever_arm"])
+    _installation_choices(doc, "town", town, ("modelled", _sensor()), aiding, 60.0, None, None, lambda what: None)
+    (table,) = doc.tables
+    assert table.header == ["term", "choice", "true_m", "design_m", "ratio", "excess_percent"]
+    assert len(table.rows) == 9 and {r[0] for r in table.rows} == set(installation_terms(aiding))
+    plain = aiding_from_dict({"measurement": [{"type": "gnss_position", "sigma": "1 m", "rate": "1 Hz"}]})
+    doc2 = ReportDocument("t")
+    _installation_choices(doc2, "town", town, ("modelled", _sensor()), plain, 60.0, None, None, lambda what: None)
+    assert not doc2.tables

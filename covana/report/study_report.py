@@ -112,7 +112,11 @@ def study_document(study_file, *, progress: bool = True) -> ReportDocument:
     tau = getattr(study, "baro_tau_s", 100.0)
     dt_s = getattr(study, "dt_s", None)
     full = is_full_study(study)
-    steps = Steps(len(scenarios) * len(sensors) + (answer_steps(study) if full else 0), progress)
+    from covana.aided.consider import installation_terms
+
+    aidings = getattr(study, "aiding", {})
+    choices = sum(1 for label, _ in scenarios if aidings.get(label) is not None and installation_terms(aidings[label]))
+    steps = Steps(len(scenarios) * len(sensors) + choices + (answer_steps(study) if full else 0), progress)
     doc = ReportDocument(f"Study {name}: covariance analysis with covana")
     desc = getattr(study, "description", "")
     doc.para(f"Study file `{Path(study_file).name}`" + (f": {desc}" if desc else "") + f". {len(scenarios)} "
@@ -156,7 +160,9 @@ def study_document(study_file, *, progress: bool = True) -> ReportDocument:
                      + ": the errors are the Kalman filter's estimation errors. The history shows the true "
                      "1-sigma (every error source) and the filter's own design 1-sigma; the sigma at an update "
                      "time is after the update, hence the saw-tooth. Estimated: "
-                     + (", ".join(aiding.filter.estimate) or "navigation states only") + ".")
+                     + (", ".join(aiding.filter.estimate) or "navigation states only") + "."
+                     + (f" Considered (carried, never corrected): {', '.join(aiding.filter.consider)}."
+                        if aiding.filter.consider else ""))
             doc.figure(f"fig-{k + 1}-{_slug(label)}-aided-history",
                        fig_aided_history(analyses, title=f"{label}: true and design 1-sigma"),
                        f"{label}: true (solid) and design (dashed) 1-sigma per sensor; outages shaded.")
@@ -165,6 +171,7 @@ def study_document(study_file, *, progress: bool = True) -> ReportDocument:
                 doc.table(f"table-outage-{_slug(label)}", f"{label}: drift over each outage (horizontal DRMS)",
                           drift, note="true: every error source; design: what the filter believes; "
                                       "a ratio above 1 means the filter is optimistic.")
+            _installation_choices(doc, label, path, sensors[0], aiding, t_out[-1], baro, dt_s, steps)
         doc.figure(f"fig-{k + 1}-{_slug(label)}-nav-errors",
                    fig_navigation_errors(analyses, title=f"{label}: NED navigation errors"),
                    f"{label}: NED position errors per sensor, signed response and ±1-sigma envelope.")
@@ -189,6 +196,27 @@ def study_document(study_file, *, progress: bool = True) -> ReportDocument:
         doc.table("table-summary", "1-sigma at the study's times", pd.DataFrame(summary))
     doc.runtime_s = time.perf_counter() - t_start
     return doc
+
+
+def _installation_choices(doc: ReportDocument, label: str, path, sensor, aiding, t: float, baro, dt_s,
+                          steps) -> None:
+    """What estimating, considering or ignoring each installation term of ``aiding`` costs
+    (:func:`covana.aided.consider.choice_costs`, horizontal DRMS at ``t``), for the study's
+    first sensor (three analyses per term); nothing without installation terms."""
+    from covana.aided.consider import choice_costs, installation_terms
+
+    if not installation_terms(aiding):
+        return
+    s_label, model = sensor
+    steps(f"{label}: installation choices with {s_label}")
+    table = choice_costs(path, model, aiding, time_s=float(t), dt_s=dt_s, baro=baro)
+    table = table.rename(columns={"true": "true_m", "design": "design_m"})
+    doc.table(f"table-choices-{_slug(label)}",
+              f"{label}: estimate, consider or ignore each installation term ({s_label}, horizontal DRMS at "
+              f"{float(t):g} s)", table,
+              note="consider: a filter state carried with its correlations, never corrected (Schmidt-Kalman); "
+                   "ignore: not in the filter (its design is optimistic by the ratio); excess_percent: the true "
+                   "sigma above estimating the term; the rest of the filter as the aiding file has it.")
 
 
 def _noise_models(doc: ReportDocument, sensors) -> None:
