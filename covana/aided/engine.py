@@ -35,7 +35,7 @@ import numpy as np
 
 from concurrent.futures import ThreadPoolExecutor
 
-from covana.aided.kernel import event_pass
+from covana.aided.kernel import event_pass, event_pass_reference
 from covana.aided.riccati import joseph_update, symmetric
 from covana.lincov.discretize import van_loan
 from covana.lincov.propagate import _noise_P0, _step_averages
@@ -53,6 +53,9 @@ R_MAX = 3
 #: (200 [[measurement]] entries) split their chunk, so the progress moves (a chunk of
 #: 2048 steps of ZUPTs at 10 Hz with 16 sources is 32768: unchanged).
 _CHUNK_UPDATE_WORK = 1 << 16
+#: Run the full algebra (:func:`covana.aided.kernel.event_pass_reference`) instead of the
+#: structured pass: the reference of tests/test_engine_fast_path.py.
+_REFERENCE = False
 
 
 def _chunk_bounds(Kn: int, due: dict, Jt: int) -> list:
@@ -194,6 +197,26 @@ def _design_transition(Phi, B, D):
     return Phif
 
 
+def _shaping_map(M, n: int):
+    """smap (Jt, R_MAX): the filter row that carries each source's shaping state (-1: none),
+    or None when M is not the structure the structured pass relies on (the nav block the
+    identity, nothing else in the nav rows and columns, each shaping state carried at most
+    once, with unit weight)."""
+    Jt = M.shape[0]
+    if not (np.array_equal(M[:, :n, :n], np.broadcast_to(np.eye(n), (Jt, n, n)))
+            and not M[:, n:, :n].any() and not M[:, :n, n:].any()):
+        return None
+    smap = np.full((Jt, R_MAX), -1, dtype=np.int64)
+    for j in range(Jt):
+        for k in range(R_MAX):
+            rows = np.flatnonzero(M[j, :, n + k])
+            if rows.size > 1 or (rows.size == 1 and M[j, rows[0], n + k] != 1.0):
+                return None
+            if rows.size:
+                smap[j, k] = rows[0]
+    return smap
+
+
 def _measurement_maps(ms, J: int, Jt: int, n: int):
     """Per measurement: L (Jt, d, na), the truth's part of H_f M - H that the design misses
     (its own Gauss-Markov error), and R (Jt, d, d), its true white noise."""
@@ -261,6 +284,15 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             Pxx[J + i, e, e] = np.asarray(m.sigma) ** 2
     Cxe = Pxx @ Mt
     Pee = M @ Cxe
+    # the structured pass: a source's shaping states (rs of them) and their rows of Cxe
+    smap = None if _REFERENCE else _shaping_map(M, n)
+    fast = smap is not None and not L_all[..., :n].any()
+    if fast:
+        rs = np.array([0 if src.model == "white" else len(src.channels) for src in noise]
+                      + [0 if m.tau_s is None else m.dim for m in ms], dtype=np.int64)
+        Ls_all = np.ascontiguousarray(L_all[..., n:])
+        Lnz = np.any(Ls_all != 0.0, axis=(2, 3))
+        Rnz = np.any(R_all != 0.0, axis=(2, 3))
     Pf = Pf0.copy()
     S_out = np.zeros((n_out, nf, P))
     P_out = np.zeros((n_out, Jt, nf, nf))
@@ -286,6 +318,9 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             Pd_out[s] = Pf
 
     event(0)
+    if fast:
+        Pss = np.ascontiguousarray(Pxx[:, n:, n:])
+        Cs = np.ascontiguousarray(Cxe[:, n:, :])
     Kn = len(grid) - 1
     ev = np.array(sorted(set(due) | set(np.flatnonzero(slot >= 0).tolist()) | {Kn}), dtype=int)
     ev = ev[ev > 0]
@@ -312,6 +347,22 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
         m = np.arange(n, nf)
         return Phi, U, Gam, alp, Qa, Phif[:, :n, n:], Phif[:, m, m], Qf
 
+    def updates(gs):
+        """The updates due at the events gs, packed for the compiled pass."""
+        counts = np.array([len(due.get(int(g), ())) for g in gs], dtype=np.int64)
+        ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        u_meas = np.zeros(max(1, ptr[-1]), dtype=np.int64)
+        u_H = np.zeros((max(1, ptr[-1]), 3, nf))
+        u_Hp = np.zeros((max(1, ptr[-1]), 3, Pi))
+        u = 0
+        for g in gs:
+            for i, Hf, Hp in due.get(int(g), ()):
+                u_meas[u] = i
+                u_H[u, :Hf.shape[0]] = Hf
+                u_Hp[u, :Hp.shape[0]] = Hp
+                u += 1
+        return ptr, u_meas, u_H, u_Hp
+
     def _chunk(c0, c1, Phi, U, Gam, alp, Qa, Bf, Df, Qf):
         """Compose the chunk's intervals and run its events (the main thread)."""
         nonlocal carry, carry_seg
@@ -324,8 +375,22 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
         qs = np.arange(q0, q0 + n_seg)
         starts = np.maximum(c0, np.where(qs > 0, ev[np.maximum(qs - 1, 0)], 0))
         loc = steps - starts[local]
+        carried = carry is not None and carry_seg == q0
+        if fast and not carried and loc.max() == 0 and ev[q0 + n_seg - 1] <= c1:
+            # every interval one step (aids at the model's rate): the step's terms are its map
+            nc = n_seg
+            carry, carry_seg = None, -1
+            gs = ev[q0:q0 + nc]
+            ptr, u_meas, u_H, u_Hp = updates(gs)
+            c = np.ascontiguousarray
+            event_pass(c(Phi), c(Bf), c(Df), c(Qf), c(U), c(Gam), c(alp), c(Qa), design.process_noise, rs, smap,
+                       Pss, Cs, Pee, ec, Pf, ptr, u_meas, u_H, u_Hp, inst_cols, gmask, Ls_all, Lnz, R_all, Rnz,
+                       Ra_all, dims, slot[gs].astype(np.int64), S_out, P_out, Pd_out)
+            if progress is not None:
+                progress(c1, Kn)
+            return
         comp = _Composite(n_seg, n, nf, P, Jt)
-        if carry is not None and carry_seg == q0:
+        if carried:
             comp.put(0, carry)
         for l in range(int(loc.max()) + 1):
             idx = np.flatnonzero(loc == l)
@@ -337,7 +402,15 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             carry, carry_seg = comp.take(n_seg - 1), q0 + n_seg - 1
         else:
             carry, carry_seg = None, -1
-        if nc:
+        if nc and fast:
+            gs = ev[q0:q0 + nc]
+            ptr, u_meas, u_H, u_Hp = updates(gs)
+            c = np.ascontiguousarray
+            event_pass(c(comp.Phi[:nc]), c(comp.B[:nc]), c(comp.D[:nc]), c(comp.Qf[:nc]), c(comp.U[:nc]),
+                       c(comp.Gam[:nc]), c(comp.alp[:nc]), c(comp.Qx[:nc]), design.process_noise, rs, smap,
+                       Pss, Cs, Pee, ec, Pf, ptr, u_meas, u_H, u_Hp, inst_cols, gmask, Ls_all, Lnz, R_all, Rnz,
+                       Ra_all, dims, slot[gs].astype(np.int64), S_out, P_out, Pd_out)
+        elif nc:
             Pa = comp.augmented(n)[:nc]
             Phif_i, Qx = comp.design()[:nc], comp.Qx[:nc]
             D = M[None] @ Pa - Phif_i[:, None] @ M[None]  # (nc, Jt, nf, na)
@@ -346,20 +419,9 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             Uf = np.zeros((nc, nf, P))
             Uf[:, :n] = comp.U[:nc]
             gs = ev[q0:q0 + nc]
-            counts = np.array([len(due.get(int(g), ())) for g in gs], dtype=np.int64)
-            ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-            u_meas = np.zeros(max(1, ptr[-1]), dtype=np.int64)
-            u_H = np.zeros((max(1, ptr[-1]), 3, nf))
-            u_Hp = np.zeros((max(1, ptr[-1]), 3, Pi))
-            u = 0
-            for g in gs:
-                for i, Hf, Hp in due.get(int(g), ()):
-                    u_meas[u] = i
-                    u_H[u, :Hf.shape[0]] = Hf
-                    u_Hp[u, :Hp.shape[0]] = Hp
-                    u += 1
+            ptr, u_meas, u_H, u_Hp = updates(gs)
             c = np.ascontiguousarray
-            event_pass(c(Pa), c(D), c(QMt), c(MQMt), c(Qx), c(Phif_i), c(comp.Qf[:nc]), Uf, Pxx, Cxe, Pee, ec, Pf,
+            event_pass_reference(c(Pa), c(D), c(QMt), c(MQMt), c(Qx), c(Phif_i), c(comp.Qf[:nc]), Uf, Pxx, Cxe, Pee, ec, Pf,
                        ptr, u_meas, u_H, u_Hp, inst_cols, gmask, L_all, R_all, Ra_all, dims,
                        slot[gs].astype(np.int64), S_out, P_out, Pd_out)
         if progress is not None:

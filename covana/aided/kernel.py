@@ -20,10 +20,12 @@ def _sym(A):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def event_pass(Pa, D, QMt, MQMt, Qx, Phif, Qf, Uf, Pxx, Cxe, Pee, ec, Pf,
+def event_pass_reference(Pa, D, QMt, MQMt, Qx, Phif, Qf, Uf, Pxx, Cxe, Pee, ec, Pf,
                upd_ptr, upd_meas, upd_H, upd_Hp, inst_cols, gmask, L, R, Ra, dims, slots,
                S_out, P_out, Pd_out):  # pragma: no cover - compiled
-    """Advance the state over ``nc`` intervals, updating and recording at their ends.
+    """Advance the state over ``nc`` intervals, updating and recording at their ends: the
+    full algebra, every product formed whole (the reference of :func:`event_pass`, and the
+    engine's path when the structure it relies on is absent).
 
     Shapes: Pa (nc, Jt, na, na), D (nc, Jt, nf, na), QMt (nc, Jt, na, nf), MQMt and the
     design's Phif, Qf (nc, ..., nf, nf), Qx (nc, Jt, na, na), Uf (nc, nf, P); state Pxx
@@ -88,3 +90,368 @@ def event_pass(Pa, D, QMt, MQMt, Qx, Phif, Qf, Uf, Pxx, Cxe, Pee, ec, Pf,
             S_out[s] = ec
             P_out[s] = Pee
             Pd_out[s] = Pf
+
+
+# -- the structured pass ---------------------------------------------------------------
+# The nav columns of D = M Pa - Phi_f M are zero (the design's nav block is the truth's),
+# and so are those of the update's L: the estimation error depends on a source's truth
+# state only through its <= 3 shaping states.  A source carries its shaping states'
+# covariance Pss (3, 3), their rows Cs (3, nf) of E[x e^T] and Pee; the design's transition
+# [[Phi, B], [0, diag(Dd)]] is applied by its non-zero entries; each update is rank d.
+
+
+@numba.njit(cache=True, nogil=True)
+def _sparse_rows(Phi, B, Fi, Fv, Fc):  # pragma: no cover - compiled
+    """The non-zero entries of the nav rows of [Phi, B]: columns Fi[a, :Fc[a]], values Fv."""
+    n = Phi.shape[0]
+    m = B.shape[1]
+    for a in range(n):
+        k = 0
+        for b in range(n):
+            if Phi[a, b] != 0.0:
+                Fi[a, k] = b
+                Fv[a, k] = Phi[a, b]
+                k += 1
+        for r in range(m):
+            if B[a, r] != 0.0:
+                Fi[a, k] = n + r
+                Fv[a, k] = B[a, r]
+                k += 1
+        Fc[a] = k
+
+
+@numba.njit(cache=True, nogil=True)
+def _h_rows(Hi, Hv, Hc, d, X, out):  # pragma: no cover - compiled
+    """out[:d] = H X by H's non-zero entries (row r: columns Hi[r, :Hc[r]], values Hv)."""
+    w = X.shape[1]
+    for r in range(d):
+        for c in range(w):
+            out[r, c] = 0.0
+        for k in range(Hc[r]):
+            h = Hv[r, k]
+            b = Hi[r, k]
+            for c in range(w):
+                out[r, c] += h * X[b, c]
+
+
+@numba.njit(cache=True, nogil=True)
+def _left(Fi, Fv, Fc, Dd, X, out):  # pragma: no cover - compiled
+    """out = Phi_f X for X (nf, w): the nav rows by their non-zero entries, the rest scaled."""
+    n = Fc.shape[0]
+    nf, w = X.shape
+    _h_rows(Fi, Fv, Fc, n, X, out)
+    for a in range(n, nf):
+        f = Dd[a - n]
+        for c in range(w):
+            out[a, c] = f * X[a, c]
+
+
+@numba.njit(cache=True, nogil=True)
+def _congruence(Fi, Fv, Fc, Dd, P, X, Xt):  # pragma: no cover - compiled
+    """X = Phi_f P Phi_f^T (P symmetric: Phi_f (Phi_f P)^T); Xt is scratch."""
+    nf = P.shape[0]
+    _left(Fi, Fv, Fc, Dd, P, X)
+    for a in range(nf):
+        for c in range(nf):
+            Xt[a, c] = X[c, a]
+    _left(Fi, Fv, Fc, Dd, Xt, X)
+
+
+@numba.njit(cache=True, nogil=True)
+def _sym_into(X, P):  # pragma: no cover - compiled
+    nf = P.shape[0]
+    for a in range(nf):
+        for c in range(nf):
+            P[a, c] = 0.5 * (X[a, c] + X[c, a])
+
+
+@numba.njit(cache=True, nogil=True)
+def _h_cols(Hi, Hv, Hc, d, W, out):  # pragma: no cover - compiled
+    """out[:d, :d] = W H^T (W (d, nf))."""
+    for r in range(d):
+        for l in range(d):
+            s = 0.0
+            for k in range(Hc[l]):
+                s += W[r, Hi[l, k]] * Hv[l, k]
+            out[r, l] = s
+
+
+@numba.njit(cache=True, nogil=True)
+def _rank_update(P, Kt, Zt, d):  # pragma: no cover - compiled
+    """P -= K Z^T + Z K^T (Kt, Zt (d, nf)): symmetric to the last bit when P is."""
+    nf = P.shape[0]
+    for a in range(nf):
+        for r in range(d):
+            ka = Kt[r, a]
+            za = Zt[r, a]
+            for c in range(nf):
+                P[a, c] -= ka * Zt[r, c] + za * Kt[r, c]
+
+
+@numba.njit(cache=True, nogil=True)
+def _cholesky_solve(S, d, W, X, Lc):  # pragma: no cover - compiled
+    """X[:d] = S^-1 W[:d] for S (d, d) symmetric positive definite (d <= 3); Lc is scratch."""
+    w = W.shape[1]
+    for r in range(d):
+        for l in range(r + 1):
+            s = S[r, l]
+            for k in range(l):
+                s -= Lc[r, k] * Lc[l, k]
+            if r == l:
+                Lc[r, r] = np.sqrt(s)
+            else:
+                Lc[r, l] = s / Lc[l, l]
+    for c in range(w):
+        for r in range(d):
+            s = W[r, c]
+            for k in range(r):
+                s -= Lc[r, k] * X[k, c]
+            X[r, c] = s / Lc[r, r]
+        for r in range(d - 1, -1, -1):
+            s = X[r, c]
+            for k in range(r + 1, d):
+                s -= Lc[k, r] * X[k, c]
+            X[r, c] = s / Lc[r, r]
+
+
+@numba.njit(cache=True, nogil=True)
+def event_pass(Phi, B, Dd, Qf, U, Gam, alp, Qx, process_noise, rs, smap, Pss, Cs, Pee, ec, Pf,
+               upd_ptr, upd_meas, upd_H, upd_Hp, inst_cols, gmask, Ls, Lnz, R, Rnz, Ra, dims, slots,
+               S_out, P_out, Pd_out):  # pragma: no cover - compiled
+    """:func:`event_pass_reference` by the structure of its terms (equal to round-off).
+
+    Per interval q: the truth's Phi (nc, n, n), its sources' shaping input Gam (nc, Jt, n, 3)
+    and transition alp (nc, Jt, 3), noise Qx (nc, Jt, na, na); the design's filter-state
+    input B (nc, n, m) and diagonal Dd (nc, m), noise Qf (nc, nf, nf) (used with
+    ``process_noise``), the constants' input U (nc, n, P).  Source j has rs[j] shaping
+    states, the k-th carried by filter state smap[j, k] (-1: none).  State: Pss (Jt, 3, 3),
+    Cs (Jt, 3, nf), Pee (Jt, nf, nf), ec (nf, P), Pf (nf, nf), updated in place.  Updates
+    as :func:`event_pass_reference`'s, with Ls (M, Jt, 3, 3) the shaping columns of L and
+    Lnz, Rnz (M, Jt) where L and R are non-zero.
+    """
+    nc = Phi.shape[0]
+    n = Phi.shape[1]
+    Jt = Pee.shape[0]
+    nf = Pf.shape[0]
+    P = ec.shape[1]
+    Fi = np.zeros((n, nf), dtype=np.int64)
+    Fv = np.zeros((n, nf))
+    Fc = np.zeros(n, dtype=np.int64)
+    X = np.zeros((nf, nf))
+    Xt = np.zeros((nf, nf))
+    E = np.zeros((nf, P))
+    Ds = np.zeros((nf, 3))
+    Dst = np.zeros((3, nf))
+    Ct = np.zeros((nf, 3))
+    Vt = np.zeros((nf, 3))
+    PD = np.zeros((3, nf))
+    Cn = np.zeros((3, nf))
+    Pn = np.zeros((3, 3))
+    idx = np.zeros(n + 3, dtype=np.int64)
+    tdx = np.zeros(n + 3, dtype=np.int64)
+    Hi = np.zeros((3, nf), dtype=np.int64)
+    Hv = np.zeros((3, nf))
+    Hc = np.zeros(3, dtype=np.int64)
+    W = np.zeros((3, nf))
+    Kt = np.zeros((3, nf))
+    Zt = np.zeros((3, nf))
+    Yt = np.zeros((3, nf))
+    He = np.zeros((3, P))
+    S = np.zeros((3, 3))
+    G = np.zeros((3, 3))
+    HY = np.zeros((3, 3))
+    Qc = np.zeros((3, 3))
+    Lc = np.zeros((3, 3))
+    for q in range(nc):
+        _sparse_rows(Phi[q], B[q], Fi, Fv, Fc)
+        D = Dd[q]
+        # -- every source over the interval
+        for j in range(Jt):
+            Pj = Pee[j]
+            _congruence(Fi, Fv, Fc, D, Pj, X, Xt)
+            Qj = Qx[q, j]
+            # M Qx M^T: the nav block and the shaping states the filter carries
+            cnt = n
+            for a in range(n):
+                idx[a] = a
+                tdx[a] = a
+            r = rs[j]
+            for k in range(r):
+                if smap[j, k] >= 0:
+                    idx[cnt] = smap[j, k]
+                    tdx[cnt] = n + k
+                    cnt += 1
+            for a in range(cnt):
+                for c in range(cnt):
+                    X[idx[a], idx[c]] += Qj[tdx[a], tdx[c]]
+            if r > 0:
+                # the shaping columns of D, and V = Cs Phi_f^T (as its transpose Vt)
+                for c in range(nf):
+                    for k in range(3):
+                        Ds[c, k] = 0.0
+                for k in range(r):
+                    rk = smap[j, k]
+                    for c in range(n):
+                        Ds[c, k] = Gam[q, j, c, k] - (B[q, c, rk - n] if rk >= 0 else 0.0)
+                    if rk >= 0:
+                        Ds[rk, k] = alp[q, j, k] - D[rk - n]
+                for k in range(3):
+                    for c in range(nf):
+                        Dst[k, c] = Ds[c, k]
+                        Ct[c, k] = Cs[j, k, c]
+                _left(Fi, Fv, Fc, D, Ct, Vt)
+                # PD = Pss Ds^T + V; Pee += Ds PD + V^T Ds^T
+                for k in range(r):
+                    for c in range(nf):
+                        s = 0.0
+                        for l in range(r):
+                            s += Pss[j, k, l] * Ds[c, l]
+                        PD[k, c] = s + Vt[c, k]
+                for a in range(nf):
+                    for k in range(r):
+                        da = Ds[a, k]
+                        va = Vt[a, k]
+                        for c in range(nf):
+                            X[a, c] += da * PD[k, c] + va * Dst[k, c]
+                # Cs <- alpha PD + the shaping rows of Qx M^T; Pss <- alpha Pss alpha + Qss
+                for k in range(r):
+                    ak = alp[q, j, k]
+                    for c in range(nf):
+                        Cn[k, c] = ak * PD[k, c]
+                    for c in range(n):
+                        Cn[k, c] += Qj[n + k, c]
+                    for l in range(r):
+                        rl = smap[j, l]
+                        if rl >= 0:
+                            Cn[k, rl] += Qj[n + k, n + l]
+                        Pn[k, l] = ak * Pss[j, k, l] * alp[q, j, l] + Qj[n + k, n + l]
+                for k in range(r):
+                    for c in range(nf):
+                        Cs[j, k, c] = Cn[k, c]
+                    for l in range(r):
+                        Pss[j, k, l] = 0.5 * (Pn[k, l] + Pn[l, k])
+            _sym_into(X, Pj)
+        # -- the constants' errors and the design covariance
+        _left(Fi, Fv, Fc, D, ec, E)
+        for a in range(nf):
+            for c in range(P):
+                ec[a, c] = E[a, c]
+        for a in range(n):
+            for c in range(P):
+                ec[a, c] += U[q, a, c]
+        _congruence(Fi, Fv, Fc, D, Pf, X, Xt)
+        if process_noise:
+            for a in range(nf):
+                for c in range(nf):
+                    X[a, c] += Qf[q, a, c]
+        _sym_into(X, Pf)
+        # -- the updates due at the interval's end, in order
+        for u in range(upd_ptr[q], upd_ptr[q + 1]):
+            i = upd_meas[u]
+            d = dims[i]
+            for r in range(d):
+                k = 0
+                for b in range(nf):
+                    h = upd_H[u, r, b]
+                    if h != 0.0:
+                        Hi[r, k] = b
+                        Hv[r, k] = h
+                        k += 1
+                Hc[r] = k
+            # the gain from the design: K^T = S^-1 H Pf, S = H Pf H^T + Ra; Joseph's form as
+            # Pf - K Z^T - Z K^T with Z^T = H Pf - S K^T / 2
+            _h_rows(Hi, Hv, Hc, d, Pf, W)
+            _h_cols(Hi, Hv, Hc, d, W, S)
+            for r in range(d):
+                for l in range(d):
+                    S[r, l] += Ra[i, r, l]
+            for r in range(d):
+                for l in range(r):
+                    s = 0.5 * (S[r, l] + S[l, r])
+                    S[r, l] = s
+                    S[l, r] = s
+            _cholesky_solve(S, d, W, Kt, Lc)
+            for r in range(d):
+                for b in range(nf):
+                    Kt[r, b] *= gmask[b]
+            for r in range(d):
+                for c in range(nf):
+                    s = W[r, c]
+                    for l in range(d):
+                        s -= 0.5 * S[r, l] * Kt[l, c]
+                    Zt[r, c] = s
+            _rank_update(Pf, Kt, Zt, d)
+            # every source: A Pee A^T + K L Pxx L^T K^T + cross terms + K R K^T, as one rank-d
+            # update with Z^T = H Pee - Y^T - G K^T / 2, Y = Cs^T Ls^T and
+            # G = H Pee H^T + R + Ls Pss Ls^T - H Y - Y^T H^T
+            for j in range(Jt):
+                Pj = Pee[j]
+                _h_rows(Hi, Hv, Hc, d, Pj, W)
+                _h_cols(Hi, Hv, Hc, d, W, G)
+                if Rnz[i, j]:
+                    for r in range(d):
+                        for l in range(d):
+                            G[r, l] += R[i, j, r, l]
+                r_j = rs[j]
+                own = Lnz[i, j] and r_j > 0
+                for r in range(d):
+                    for c in range(nf):
+                        Yt[r, c] = 0.0
+                if own:
+                    for r in range(d):
+                        for k in range(r_j):
+                            lk = Ls[i, j, r, k]
+                            if lk != 0.0:
+                                for c in range(nf):
+                                    Yt[r, c] += lk * Cs[j, k, c]
+                    _h_cols(Hi, Hv, Hc, d, Yt, HY)  # (Y^T H^T)[r, l] = (H Y)[l, r]
+                    for r in range(d):
+                        for l in range(d):
+                            s = 0.0
+                            for k in range(r_j):
+                                for m in range(r_j):
+                                    s += Ls[i, j, r, k] * Pss[j, k, m] * Ls[i, j, l, m]
+                            G[r, l] += s - HY[r, l] - HY[l, r]
+                for r in range(d):
+                    for c in range(nf):
+                        s = W[r, c] - Yt[r, c]
+                        for l in range(d):
+                            s -= 0.5 * G[r, l] * Kt[l, c]
+                        Zt[r, c] = s
+                if r_j > 0:
+                    # Cs <- Cs A^T + Pss Ls^T K^T = Cs - (Cs H^T - Pss Ls^T) K^T
+                    for k in range(r_j):
+                        for r in range(d):
+                            s = 0.0
+                            for m in range(Hc[r]):
+                                s += Cs[j, k, Hi[r, m]] * Hv[r, m]
+                            if own:
+                                for m in range(r_j):
+                                    s -= Pss[j, k, m] * Ls[i, j, r, m]
+                            Qc[k, r] = s
+                    for k in range(r_j):
+                        for r in range(d):
+                            qk = Qc[k, r]
+                            for c in range(nf):
+                                Cs[j, k, c] -= qk * Kt[r, c]
+                _rank_update(Pj, Kt, Zt, d)
+            # the constants' errors: A ec, then the installation's constants the filter misses
+            _h_rows(Hi, Hv, Hc, d, ec, He)
+            for a in range(nf):
+                for r in range(d):
+                    ka = Kt[r, a]
+                    if ka != 0.0:
+                        for c in range(P):
+                            ec[a, c] -= ka * He[r, c]
+            for c in range(inst_cols.shape[0]):
+                col = inst_cols[c]
+                for a in range(nf):
+                    s = 0.0
+                    for r in range(d):
+                        s += Kt[r, a] * upd_Hp[u, r, c]
+                    ec[a, col] -= s
+        s_ = slots[q]
+        if s_ >= 0:
+            S_out[s_] = ec
+            P_out[s_] = Pee
+            Pd_out[s_] = Pf
