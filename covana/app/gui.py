@@ -35,6 +35,19 @@ file of your own; see ``docs/aiding.md``) the numbers are those of the Kalman fi
 estimation error (`covana.aided.closed_loop.analyse_aided`): the budget gains the
 aiding sources and the rows ``design`` and ``ratio`` (`covana.aided.tables`), and the
 history shows the true and design 1-sigma (`covana.report.aided_figures`).
+
+An aiding's installation (docs/aiding.md, "The installation") is an input too: the
+sidebar's "Installation" shows each measurement's ``lever_arm_sigma`` (m), the odometer's
+``scale_factor`` (ppm) and ``[vehicle] mount_misalignment`` (deg) per axis, prefilled from
+the file, and per term the filter's choice, estimate, consider or ignore
+(:func:`installation_inputs`).  An edit is analysed at once as the file's aiding with that
+1-sigma replaced (SI; :func:`edited_aiding`, `covana.aided.consider.with_choice` for a
+choice), and the caption says "(installation edited)"; a value <= 0 or outside the key's
+range (`covana.aided.aiding.KEY_RANGES`) is one red line at the top and no numbers
+(:func:`installation_edit`).  The Installation tab shows the lever-arm, scale-factor and
+mounting states the filter carries, true and design, at the last output time and over
+time (`covana.app.gui_views.fig_installation`).  A moving path can be analysed to an
+earlier end (the sidebar's "end of the analysis": its first seconds, a shorter run).
 """
 
 from __future__ import annotations
@@ -85,10 +98,12 @@ class Case:
     times_s: tuple
     dt_s: float | None
     baro_tau_s: float | None  # None: free inertial vertical channel
-    duration_s: float | None = None  # a stationary scenario's duration
+    duration_s: float | None = None  # a stationary scenario's duration, or a moving path's end (its first seconds)
     files: tuple = ()  # (size, mtime) of the input files: an edited file is analysed afresh
     aiding: str | None = None  # an aiding file's path; None: free inertial
     aiding_name: str | None = None  # how its messages name it (an upload: its own name, not the copy's path)
+    installation: tuple = ()  # ((term, SI values), ...): the installation's 1-sigmas edited on the page
+    choices: tuple = ()  # ((term, "estimate" | "consider" | "ignore"), ...): the filter's choices edited
 
 
 def file_stamps(*refs) -> tuple:
@@ -140,6 +155,11 @@ def _load_case(scenario, sensor, duration_s, stamps):
         if not (np.isfinite(duration_s) and duration_s > 0):
             raise CovanaValueError(f"duration: expected a positive time, found {duration_s:g} s")
         path = path.with_duration(float(duration_s))
+    elif duration_s is not None:  # a moving path's first seconds
+        if not (np.isfinite(duration_s) and 0 < duration_s <= path.duration_s * (1 + 1e-12)):
+            raise CovanaValueError(f"end of the analysis: expected a time within (0, {path.duration_s:g}] s "
+                                   f"(the path's end; 0: the whole path), found {duration_s:g} s")
+        path = path.with_duration(float(duration_s))
     return path, load_sensor(sensor)
 
 
@@ -167,8 +187,155 @@ def _load_aiding(ref, name, stamps):
 
 
 def case_aiding(case: Case):
-    """The aiding of a case, or None (free inertial)."""
-    return None if case.aiding is None else load_aiding_file(case.aiding, case.aiding_name)
+    """The aiding of a case, or None (free inertial); with the installation and the filter's
+    choices edited on the page (:func:`edited_aiding`)."""
+    if case.aiding is None:
+        return None
+    return edited_aiding(load_aiding_file(case.aiding, case.aiding_name), case.installation, case.choices)
+
+
+# -------------------------------------------------------------------------------------------------
+# the installation as inputs: lever arms, the odometer's scale factor, the mounting
+
+#: Per installation term (the last part of its filter name): the aiding-file key of its
+#: 1-sigma and the unit the page shows it in (that of the key's range,
+#: `covana.aided.aiding.KEY_RANGES`: m, ppm, deg).
+INSTALL_KEYS = {"lever_arm": "lever_arm_sigma", "scale_factor": "scale_factor",
+                "mount_misalignment": "mount_misalignment"}
+
+
+@dataclass(frozen=True)
+class InstallTerm:
+    """One installation term of an aiding as the page offers it.
+
+    Attributes
+    ----------
+    term : str
+        Its filter name (``gnss_position.lever_arm``, ``odometer.scale_factor``,
+        ``vehicle.mount_misalignment``).
+    key : str
+        The aiding-file key of its 1-sigma (``lever_arm_sigma``, ``scale_factor``,
+        ``mount_misalignment``).
+    unit : str
+        The unit of its boxes (the key's range unit).
+    axes : tuple of str
+        ``("x", "y", "z")``, or ``("",)`` for the scale factor.
+    values : tuple of float
+        The file's 1-sigma per axis in ``unit`` (12 significant digits: the box's start value).
+    si : tuple of float
+        The file's 1-sigma per axis in SI (m, 1, rad).
+    choice : str
+        The file's filter choice: ``estimate``, ``consider`` or ``ignore``.
+    """
+
+    term: str
+    key: str
+    unit: str
+    axes: tuple
+    values: tuple
+    si: tuple
+    choice: str
+
+
+def installation_inputs(aiding) -> tuple:
+    """The :class:`InstallTerm` of each installation term of ``aiding`` that has a 1-sigma
+    (a measurement's ``lever_arm_sigma``, the odometer's ``scale_factor``, ``[vehicle]
+    mount_misalignment``), in the order of `covana.aided.consider.installation_terms`."""
+    from covana.aided.aiding import KEY_RANGES
+    from covana.aided.consider import installation_terms
+    from covana.units import si_factor
+
+    sigma = {}
+    for m in aiding.measurements:
+        if m.lever_arm_sigma is not None:
+            sigma[f"{m.label}.lever_arm"] = np.asarray(m.lever_arm_sigma, float)
+        if getattr(m, "scale_factor_sigma", None) is not None:
+            sigma[f"{m.label}.scale_factor"] = np.array([float(m.scale_factor_sigma)])
+    if aiding.mount_sigma_rad is not None:
+        sigma["vehicle.mount_misalignment"] = np.asarray(aiding.mount_sigma_rad, float)
+    f = aiding.filter
+    out = []
+    for term in installation_terms(aiding):
+        key = INSTALL_KEYS[term.rsplit(".", 1)[-1]]
+        unit = KEY_RANGES[key].unit
+        si = sigma[term]
+        choice = "estimate" if term in f.estimate else "consider" if term in f.consider else "ignore"
+        out.append(InstallTerm(term, key, unit, ("x", "y", "z") if si.size == 3 else ("",),
+                               tuple(float(f"{v / si_factor(unit):.12g}") + 0.0 for v in si),
+                               tuple(float(v) for v in si), choice))
+    return tuple(out)
+
+
+def installation_edit(terms, values: dict, choices: dict) -> tuple:
+    """The page's edits of the installation ``terms`` (:func:`installation_inputs`):
+    ``values`` maps (term, axis) to a box's number in the term's unit, ``choices`` a term to
+    its choice; a box or choice missing is the file's.  Returns ``(installation, choices)``
+    for :class:`Case`, each holding only what differs from the file (SI values), so an
+    unedited page is the file's case.
+
+    Raises
+    ------
+    CovanaValueError
+        A value <= 0 or outside the key's range (`covana.aided.aiding.KEY_RANGES`), naming
+        the term, the key, the axis, the range and the value; an unknown choice.
+    """
+    from covana.aided.aiding import KEY_RANGES
+    from covana.aided.consider import CHOICES
+    from covana.units import si_factor
+
+    edited, chosen = [], []
+    for t in terms:
+        rng, k = KEY_RANGES[t.key], si_factor(t.unit)
+        new = []
+        for ax, v0, s0 in zip(t.axes, t.values, t.si):
+            v = float(values.get((t.term, ax), v0))
+            name = f"installation: {t.term.rsplit('.', 1)[0]}.{t.key}" + (f" {ax}" if ax else "")
+            if not v > 0:
+                raise CovanaValueError(f"{name}: expected a value > 0 {rng.unit} (valid: {rng.text()}), "
+                                       f"found {v:g} {t.unit}")
+            if not rng.low * (1 - 1e-12) <= v <= rng.high * (1 + 1e-12):
+                raise CovanaValueError(f"{name}: expected a value within {rng.text()} ({rng.why}), "
+                                       f"found {v:g} {t.unit}")
+            new.append(s0 if v == v0 else v * k)
+        if tuple(new) != t.si:
+            edited.append((t.term, tuple(new)))
+        c = choices.get(t.term, t.choice)
+        if c not in CHOICES:
+            raise CovanaValueError(f"installation: {t.term}: expected a choice of {', '.join(CHOICES)}, found {c!r}")
+        if c != t.choice:
+            chosen.append((t.term, c))
+    return tuple(edited), tuple(chosen)
+
+
+def edited_aiding(aiding, installation: tuple = (), choices: tuple = ()):
+    """``aiding`` with the installation's 1-sigmas ``installation`` ((term, SI values)) on its
+    measurements (``lever_arm_sigma``, ``scale_factor_sigma``) and vehicle
+    (``mount_sigma_rad``), then each term of ``choices`` ((term, choice)) estimated,
+    considered or ignored (`covana.aided.consider.with_choice`); ``aiding`` itself when
+    both are empty."""
+    import dataclasses
+
+    from covana.aided.consider import with_choice
+
+    if not installation and not choices:
+        return aiding
+    ms = list(aiding.measurements)
+    mount = aiding.mount_sigma_rad
+    for term, si in installation:
+        owner, kind = term.rsplit(".", 1)
+        if term == "vehicle.mount_misalignment":
+            mount = np.array(si, dtype=float)
+            continue
+        at = [i for i, m in enumerate(ms) if m.label == owner]
+        if kind not in ("lever_arm", "scale_factor") or not at:
+            raise CovanaValueError(f"installation: expected a term of {aiding.source} such as "
+                                   f"gnss_position.lever_arm, found {term!r}")
+        i, field = at[0], {"lever_arm": "lever_arm_sigma", "scale_factor": "scale_factor_sigma"}[kind]
+        ms[i] = dataclasses.replace(ms[i], **{field: float(si[0]) if kind == "scale_factor" else np.array(si)})
+    out = dataclasses.replace(aiding, measurements=tuple(ms), mount_sigma_rad=mount)
+    for term, choice in choices:
+        out = with_choice(out, term, choice)
+    return out
 
 
 def check_work(case: Case, path, sensor, n_outputs: int, *, aided: bool = True, what: str | None = None,
@@ -371,6 +538,11 @@ def _sidebar(st):
     if scen_choice == "stationary":
         duration_s = 3600.0 * sb.number_input("duration (h)", min_value=0.1, max_value=200.0, value=41.0,
                                                step=1.0, key="duration_h")
+    else:
+        duration_s = sb.number_input("end of the analysis (s, 0: the whole path)", min_value=0.0, value=0.0,
+                                     step=60.0, key="end_s",
+                                     help="analyse the path's first seconds only, a shorter run (an aiding "
+                                          "file's outages must lie within them)") or None
     sb.header("Sensor")
     names = sorted(CATALOGUE)
     sens_choice = sb.selectbox("sensor", names + [FILE_CHOICE], index=names.index("dtg-t100"), key="sensor")
@@ -394,6 +566,60 @@ def _sidebar(st):
         if aid_choice in examples else _typed_or_uploaded(st, "aiding", "aiding", [".toml"])
     names = {scenario: scen_name or scenario, sensor: sens_name or sensor}  # how the page names them
     return scenario, duration_s, sensor, times_text, (dt or None), (tau if damped else None), by, aiding, names
+
+
+def installation_tag(ref: str) -> str:
+    """A short digest of the aiding file ``ref``'s bytes: the installation's widgets carry it in
+    their keys (:func:`installation_key`), so a box of one file never passes its value to
+    another file's (as the sensor editor's, `covana.app.gui_editor.widget_key`)."""
+    import hashlib
+
+    return hashlib.sha256(Path(ref).read_bytes()).hexdigest()[:12]
+
+
+def installation_key(tag: str, term: str, part: str) -> str:
+    """The widget key of an installation box (``part``: an axis x, y, z, or "value" for the
+    scale factor) or of its filter choice (``part`` "choice"): ``install-<tag>-odometer.scale_factor-value``."""
+    return f"install-{tag}-{term}-{part or 'value'}"
+
+
+def _set_state(st, items):
+    """Put each widget ``key`` back to ``value`` through the session state (which Streamlit
+    also sends to the browser)."""
+    for key, value in items:
+        st.session_state[key] = value
+
+
+def _installation_sidebar(st, aiding, ref: str):
+    """The sidebar's "Installation": each installation term's 1-sigma per axis in its file
+    unit and its filter choice (estimate, consider, ignore), prefilled from the aiding file
+    ``ref``; returns ``(terms, values, choices)`` for :func:`installation_edit` (nothing
+    for an aiding without installation terms)."""
+    from covana.aided.consider import CHOICES
+
+    terms = installation_inputs(aiding)
+    if not terms:
+        return terms, {}, {}
+    tag = installation_tag(ref)
+    start = [(installation_key(tag, t.term, ax), v) for t in terms for ax, v in zip(t.axes, t.values)]
+    start += [(installation_key(tag, t.term, "choice"), t.choice) for t in terms]
+    values, choices = {}, {}
+    with st.sidebar.expander("Installation", expanded=True):
+        st.caption("Each term's 1-sigma as the aiding file gives it, and what the filter does with it: "
+                   "estimate (a state, corrected), consider (carried, never corrected) or ignore "
+                   "(docs/aiding.md)")
+        st.button("reset to the file's values", key=f"install-{tag}-reset", on_click=_set_state, args=(st, start))
+        for t in terms:
+            st.markdown(f"**{t.term}**  \n{t.key} ({t.unit})")
+            cols = st.columns(len(t.axes))
+            for col, ax, v in zip(cols, t.axes, t.values):
+                step = float(10.0 ** (np.floor(np.log10(v)) - 1))  # about a tenth of the value
+                values[(t.term, ax)] = col.number_input(f"{ax} ({t.unit})" if ax else f"({t.unit})", value=v,
+                                                        step=step, format="%g", key=installation_key(tag, t.term, ax))
+            choices[t.term] = st.radio(f"{t.term}: the filter", CHOICES, index=CHOICES.index(t.choice),
+                                       horizontal=True, key=installation_key(tag, t.term, "choice"),
+                                       label_visibility="collapsed")
+    return terms, values, choices
 
 
 def _aided_history_panel(st, case, sensor, run, names=None):
@@ -425,15 +651,19 @@ def _aided_history_panel(st, case, sensor, run, names=None):
                        file_name="aided_sigma_history.csv", mime="text/csv")
 
 
-def _headline(st, a, last, sensor_name, scenario_name, path, tau, aided, aid):
-    """The case's caption (what is analysed, by the names the user gave) and headline metrics."""
+def _headline(st, a, last, sensor_name, scenario_name, path, tau, aided, aid, edits=""):
+    """The case's caption (what is analysed, by the names the user gave; ``edits``: what of the
+    aiding was edited on the page) and headline metrics."""
     st.caption(f"{sensor_name} on {scenario_name} ({path.duration_s:g} s), "
                f"{'baro-damped, tau ' + format(tau, 'g') + ' s' if tau else 'free inertial vertical channel'}, "
-               f"{a.info['n_steps']} model steps of {a.info['dt_s']:g} s")
+               f"{a.info['n_steps']} model steps of {a.info['dt_s']:g} s"
+               + (f", aided by {aid.name} ({edits})" if aided and edits else ""))
     if aided:
+        considers = f" and considers {', '.join(aid.filter.consider)}" if aid.filter.consider else ""
         st.write(f"Aided by **{aid.name}**" + (f" ({aid.description})" if aid.description else "")
                  + ": every number is the Kalman filter's estimation error, the true 1-sigma of every source; "
-                 "the filter estimates " + (", ".join(aid.filter.estimate) or "the navigation states only") + ".")
+                 "the filter estimates " + (", ".join(aid.filter.estimate) or "the navigation states only")
+                 + considers + ".")
         unmodelled = a.design.unmodelled_note(a.sigma_ratio())
         st.write((unmodelled[0].upper() + unmodelled[1:] + ".") if unmodelled
                  else "The filter models every stochastic term and random constant of the sensor.")
@@ -446,7 +676,7 @@ def render(st):
     """Build the page with the Streamlit module ``st`` (see `covana/gui_app.py`)."""
     from covana.aided.tables import with_design_rows
     from covana.app.gui_editor import edited_file, editor, sensor_text
-    from covana.app.gui_views import flight_panel, two_sensors_panel
+    from covana.app.gui_views import flight_panel, installation_panel, two_sensors_panel
     from covana.lincov.budget import BUDGET_QUANTITIES, budget, budget_table
     from covana.report.allan_figure import noise_terms_table
     from covana.sensors.catalogue import CATALOGUE
@@ -484,15 +714,21 @@ def render(st):
     def cached_modes(case):  # the start point and the baro loop only: cached by the whole case
         return mode_table(case)
 
+    try:  # the installation's inputs first: drawn on every run, so no other red line resets them
+        base_aiding = None if aiding_ref is None else load_aiding_file(aiding_ref, aiding_name)
+    except CovanaError:  # shown at the top below, where the case's aiding is read again
+        base_aiding = None
+    install_terms, install_values, install_choices = ((), {}, {}) if base_aiding is None else \
+        _installation_sidebar(st, base_aiding, aiding_ref)
     try:
         path, model = load_case(scenario, sensor, duration_s)
     except CovanaError as exc:
         st.error(str(exc))
         return
     top = st.container()  # the caption and headline numbers, drawn after the editor has run
-    tab_budget, tab_hist, tab_trade, tab_modes, tab_resp, tab_edit, tab_two, tab_flight = st.tabs(
+    tab_budget, tab_hist, tab_trade, tab_modes, tab_resp, tab_edit, tab_two, tab_flight, tab_install = st.tabs(
         ["Budget", "Sigma history", "Sensor trade", "Eigen-periods", "Response", "Sensor editor",
-         "Two sensors", "Flight"])
+         "Two sensors", "Flight", "Installation"])
     with tab_edit:
         try:
             edited = editor(st, model, names[sensor])
@@ -517,8 +753,13 @@ def render(st):
             if aiding_ref is None:
                 case = Case(scenario, sensor, times, dt_s, tau, duration_s, file_stamps(scenario, sensor))
             else:
+                try:  # a refused value: one red line here, and no numbers
+                    installation, choices = installation_edit(install_terms, install_values, install_choices)
+                except CovanaError as exc:
+                    raise type(exc)(f"{exc}; nothing is analysed until the value is changed (the sidebar's "
+                                    "Installation)") from None
                 case = Case(scenario, sensor, times, dt_s, tau, duration_s,
-                            file_stamps(scenario, sensor, aiding_ref), aiding_ref, aiding_name)
+                            file_stamps(scenario, sensor, aiding_ref), aiding_ref, aiding_name, installation, choices)
                 aid = case_aiding(case)
             with st.spinner("propagating..."):
                 a = cached_analysis(case)
@@ -528,7 +769,9 @@ def render(st):
         aided = case.aiding is not None
         sig = a.sigma()
         last = sig.iloc[-1]
-        _headline(st, a, last, names[sensor], names[scenario], path, tau, aided, aid if aided else None)
+        edits = ", ".join(w for w, on in (("installation edited", aided and case.installation),
+                                          ("filter choices edited", aided and case.choices)) if on)
+        _headline(st, a, last, names[sensor], names[scenario], path, tau, aided, aid if aided else None, edits)
         try:
             lin = cached_linearity(case)  # with aiding: through the filter's closed loop
         except CovanaError as exc:
@@ -620,4 +863,7 @@ def render(st):
 
     with tab_flight:
         flight_panel(st, path, scenario, names[scenario])
+
+    with tab_install:
+        installation_panel(st, case, a, cached_aided_history if aided else None, install_terms)
 

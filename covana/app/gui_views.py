@@ -7,7 +7,9 @@ sensors' out on one scale per quantity, :func:`flight_samples` samples a path wi
 specific force and body rates (`covana.nav.imu.inverse_mechanization`), and
 :func:`fig_flight` / :func:`fig_instruments` draw it: ground track, altitude, speed,
 Euler angles, specific force, body rates, and an artificial horizon and heading dial at
-one instant.
+one instant.  :func:`fig_installation` draws the installation states an aided filter
+carries (lever arms, the odometer's scale factor, the mounting; :func:`installation_states`)
+over time, true and design, the outages shaded.
 """
 
 from __future__ import annotations
@@ -177,6 +179,84 @@ def fig_instruments(roll_deg: float, pitch_deg: float, heading_deg: float):
     return fig
 
 
+def installation_states(analysis) -> list:
+    """The installation terms the filter of an aided ``analysis`` carries (estimated or
+    considered; `covana.aided.design.FilterDesign.terms`): one
+    ``(term, quantities, unit, considered)`` each, ``quantities`` the columns of the
+    analysis' ``sigma()`` and ``design_sigma()`` (``gnss_position.lever_arm.x_m``,
+    ``odometer.scale_factor_ppm``, ``vehicle.mount_misalignment.z_arcsec``)."""
+    return [(t.name, qs, t.unit[0], bool(t.consider)) for t, qs, _ in _installation_terms(analysis)]
+
+
+def _installation_terms(analysis) -> list:
+    """(EstimatedTerm, quantities, prior 1-sigma per quantity in its unit) of each installation
+    term the filter carries."""
+    from covana.aided.installation import INSTALL_UNITS
+
+    by_row = {row: q for q, row, _ in analysis.design.quantities()}
+    return [(t, [by_row[r] for r in t.rows], np.asarray(t.assumed_sigma, float) / t.unit[1])
+            for t in analysis.design.terms if t.name.rsplit(".", 1)[-1] in INSTALL_UNITS]
+
+
+def installation_table(analysis):
+    """The installation states' 1-sigma at the last output time of ``analysis``: one row a
+    quantity (:func:`installation_states`), the filter's use of it, its prior (the aiding
+    file's 1-sigma, the truth's and the filter's at the start), the true and the design
+    1-sigma and their ratio (> 1: the filter is optimistic)."""
+    import pandas as pd
+
+    true, design = analysis.sigma(), analysis.design_sigma()
+    rows = []
+    for term, qs, prior in _installation_terms(analysis):
+        for q, p0 in zip(qs, prior):
+            t, d = float(true[q].iloc[-1]), float(design[q].iloc[-1])
+            rows.append({"quantity": q, "filter": "consider" if term.consider else "estimate",
+                         "prior": float(p0), "true": t, "design": d, "ratio": t / d if d > 0 else np.nan})
+    df = pd.DataFrame(rows, columns=["quantity", "filter", "prior", "true", "design", "ratio"]).set_index("quantity")
+    df.index.name = f"1-sigma at {float(true.time_s.iloc[-1]):g} s"
+    return df
+
+
+def fig_installation(analysis, *, title: str = ""):
+    """The installation states' 1-sigma over time (:func:`installation_states`), one panel a
+    term, one colour an axis: true (solid) and the filter's design (dashed), the aiding's
+    outages shaded.  ``analysis``: an aided analysis on a time grid (the page's history)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    states = installation_states(analysis)
+    true, design = analysis.sigma(), analysis.design_sigma()
+    t = true.time_s.to_numpy()
+    outages = sorted({(float(a), float(b), m.label) for m in analysis.aiding.measurements
+                      for a, b in m.schedule.outages})
+    fig, axes = plt.subplots(max(1, len(states)), 1, figsize=(10, 2.6 * max(1, len(states)) + 0.6), sharex=True,
+                             squeeze=False, layout="constrained")
+    for ax, (term, qs, unit, considered) in zip(axes[:, 0], states):
+        for a, b, _ in outages:
+            ax.axvspan(a, b, color="0.9", zorder=0)
+        for k, q in enumerate(qs):
+            axis = q[len(term) + 1:].rsplit("_", 1)[0] if len(qs) > 1 else "1-sigma"
+            ax.plot(t, true[q], color=f"C{k}", lw=1.4, label=f"{axis}: true")
+            ax.plot(t, design[q], color=f"C{k}", lw=1.1, ls="--", label=f"{axis}: design")
+        ax.set_ylim(bottom=0.0)
+        ax.set_ylabel(f"1-sigma ({unit})")
+        ax.set_title(f"{term} ({'considered: carried, never corrected' if considered else 'estimated'})",
+                     fontsize=10)
+        ax.grid(alpha=0.3)
+        handles, labels = ax.get_legend_handles_labels()
+        if outages:
+            handles.append(Patch(color="0.9"))
+            labels.append(", ".join(sorted({lb for _, _, lb in outages})) + " outage")
+        ax.legend(handles, labels, fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
+    if not states:
+        axes[0, 0].text(0.5, 0.5, "the filter carries no installation state", ha="center", va="center",
+                        transform=axes[0, 0].transAxes)
+    axes[-1, 0].set_xlabel("time (s)")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
 # -------------------------------------------------------------------------------------------------
 # the page's panels
 
@@ -278,5 +358,48 @@ def flight_panel(st, path, ref: str, name: str):
                 ("flight", ref, float(path.duration_s), file_stamps(ref), float(row.time_s)))
 
 
-__all__ = ["PYPLOT_SAVEFIG", "TWO_DEFAULT", "fig_flight", "fig_instruments", "fig_two_sensors", "figure_png",
-           "flight_panel", "flight_samples", "show_figure", "term_histories", "two_sensors_panel"]
+def installation_panel(st, case, analysis, run, terms):
+    """The Installation tab: the lever-arm, scale-factor and mounting states' 1-sigma at the
+    last output time (:func:`installation_table`, from the page's ``analysis``) and over time
+    (:func:`fig_installation`, from ``run(case)``: the page's cached aided history); ``terms``:
+    the aiding's installation terms (`covana.app.gui.installation_inputs`), ``run`` None:
+    free inertial."""
+    from covana.app.gui import case_aiding, formatted
+
+    if run is None:
+        st.info("Choose an aiding file with an installation in the sidebar (a measurement's lever_arm_sigma, an "
+                "odometer's scale_factor, [vehicle] mount_misalignment), e.g. aiding-car.toml on the drive "
+                "scenario: its terms are then inputs in the sidebar, and their 1-sigma over time is shown here.")
+        return
+    aiding = case_aiding(case)
+    if not terms:
+        st.info(f"The aiding {aiding.name} has no installation term (a lever_arm_sigma, an odometer's "
+                "scale_factor or [vehicle] mount_misalignment; docs/aiding.md).")
+        return
+    carried = [t for t, _, _, _ in installation_states(analysis)]
+    ignored = [t.term for t in terms if t.term not in carried]
+    st.write(f"The installation of **{aiding.name}**: the 1-sigma of each term the filter estimates or considers, "
+             "true (every source) and design (what the filter believes)."
+             + (f" Ignored (in the truth, not in the filter): {', '.join(ignored)}." if ignored else ""))
+    if not carried:
+        st.info("The filter carries no installation state: choose estimate or consider in the sidebar's "
+                "Installation.")
+        return
+    st.dataframe(formatted(installation_table(analysis)), width="stretch")
+    try:
+        hist = run(case)
+    except CovanaError as exc:
+        st.error(str(exc))
+        return
+    title = f"{aiding.name}: installation states' 1-sigma, true (solid) and design (dashed)"
+    show_figure(st, lambda: fig_installation(hist, title=title), ("installation", case, title))
+    qs = [q for _, cols, _, _ in installation_states(hist) for q in cols]
+    true, design = hist.sigma(), hist.design_sigma()
+    table = true[["time_s"] + qs].join(design[qs].add_prefix("design_"))
+    st.download_button("installation history as CSV", table.to_csv(index=False),
+                       file_name="installation_sigma_history.csv", mime="text/csv", key="installation_download")
+
+
+__all__ = ["PYPLOT_SAVEFIG", "TWO_DEFAULT", "fig_flight", "fig_installation", "fig_instruments", "fig_two_sensors",
+           "figure_png", "flight_panel", "flight_samples", "installation_panel", "installation_states",
+           "installation_table", "show_figure", "term_histories", "two_sensors_panel"]
