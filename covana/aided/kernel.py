@@ -100,7 +100,7 @@ def event_pass_reference(Pa, D, QMt, MQMt, Qx, Phif, Qf, Uf, Pxx, Cxe, Pee, ec, 
 # [[Phi, B], [0, diag(Dd)]] is applied by its non-zero entries; each update is rank d.
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _sparse_rows(Phi, B, Fi, Fv, Fc):  # pragma: no cover - compiled
     """The non-zero entries of the nav rows of [Phi, B]: columns Fi[a, :Fc[a]], values Fv."""
     n = Phi.shape[0]
@@ -120,7 +120,7 @@ def _sparse_rows(Phi, B, Fi, Fv, Fc):  # pragma: no cover - compiled
         Fc[a] = k
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _h_rows(Hi, Hv, Hc, d, X, out):  # pragma: no cover - compiled
     """out[:d] = H X by H's non-zero entries (row r: columns Hi[r, :Hc[r]], values Hv)."""
     w = X.shape[1]
@@ -134,7 +134,7 @@ def _h_rows(Hi, Hv, Hc, d, X, out):  # pragma: no cover - compiled
                 out[r, c] += h * X[b, c]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _left(Fi, Fv, Fc, Dd, X, out):  # pragma: no cover - compiled
     """out = Phi_f X for X (nf, w): the nav rows by their non-zero entries, the rest scaled."""
     n = Fc.shape[0]
@@ -146,18 +146,32 @@ def _left(Fi, Fv, Fc, Dd, X, out):  # pragma: no cover - compiled
             out[a, c] = f * X[a, c]
 
 
-@numba.njit(cache=True, nogil=True)
-def _congruence(Fi, Fv, Fc, Dd, P, X, Xt):  # pragma: no cover - compiled
-    """X = Phi_f P Phi_f^T (P symmetric: Phi_f (Phi_f P)^T); Xt is scratch."""
+@numba.njit(cache=True, nogil=True, inline="always")
+def _congruence(Fi, Fv, Fc, Dd, P, Xn, X):  # pragma: no cover - compiled
+    """X = Phi_f P Phi_f^T for Phi_f = [[Phi, B], [0, diag(Dd)]] and P symmetric, by blocks:
+    Xn = [Phi, B] P (scratch, (n, nf)), then the nav block's lower triangle from Xn, the
+    cross block Xn diag(Dd), the filter block Dd P Dd; X symmetric."""
+    n = Fc.shape[0]
     nf = P.shape[0]
-    _left(Fi, Fv, Fc, Dd, P, X)
-    for a in range(nf):
-        for c in range(nf):
-            Xt[a, c] = X[c, a]
-    _left(Fi, Fv, Fc, Dd, Xt, X)
+    _h_rows(Fi, Fv, Fc, n, P, Xn)
+    for a in range(n):
+        for c in range(a + 1):
+            s = 0.0
+            for k in range(Fc[c]):
+                s += Fv[c, k] * Xn[a, Fi[c, k]]
+            X[a, c] = s
+            X[c, a] = s
+        for r in range(n, nf):
+            v = Xn[a, r] * Dd[r - n]
+            X[a, r] = v
+            X[r, a] = v
+    for r in range(n, nf):
+        dr = Dd[r - n]
+        for c in range(n, nf):
+            X[r, c] = dr * P[r, c] * Dd[c - n]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _sym_into(X, P):  # pragma: no cover - compiled
     nf = P.shape[0]
     for a in range(nf):
@@ -165,10 +179,10 @@ def _sym_into(X, P):  # pragma: no cover - compiled
             P[a, c] = 0.5 * (X[a, c] + X[c, a])
 
 
-@numba.njit(cache=True, nogil=True)
-def _h_cols(Hi, Hv, Hc, d, W, out):  # pragma: no cover - compiled
-    """out[:d, :d] = W H^T (W (d, nf))."""
-    for r in range(d):
+@numba.njit(cache=True, nogil=True, inline="always")
+def _h_cols(Hi, Hv, Hc, d, W, out, rows=-1):  # pragma: no cover - compiled
+    """out[:rows, :d] = W[:rows] H^T (rows: d unless given)."""
+    for r in range(d if rows < 0 else rows):
         for l in range(d):
             s = 0.0
             for k in range(Hc[l]):
@@ -176,7 +190,7 @@ def _h_cols(Hi, Hv, Hc, d, W, out):  # pragma: no cover - compiled
             out[r, l] = s
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _rank_update(P, Kt, Zt, d):  # pragma: no cover - compiled
     """P -= K Z^T + Z K^T (Kt, Zt (d, nf)): symmetric to the last bit when P is."""
     nf = P.shape[0]
@@ -188,7 +202,34 @@ def _rank_update(P, Kt, Zt, d):  # pragma: no cover - compiled
                 P[a, c] -= ka * Zt[r, c] + za * Kt[r, c]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
+def _minus_kw(X, Kt, W, d):  # pragma: no cover - compiled
+    """X -= K W for X (nf, w), K^T = Kt[:d], W (d, w)."""
+    nf, w = X.shape
+    for a in range(nf):
+        for r in range(d):
+            ka = Kt[r, a]
+            if ka != 0.0:
+                for c in range(w):
+                    X[a, c] -= ka * W[r, c]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _joseph(P, Hi, Hv, Hc, d, Kt, W, Vt):  # pragma: no cover - compiled
+    """P <- A P A^T for A = I - K H, in the Joseph form's order: P - K (H P), then minus
+    (.) H^T K^T; W (3, nf) and Vt (nf, 3) are scratch."""
+    nf = P.shape[0]
+    _h_rows(Hi, Hv, Hc, d, P, W)
+    _minus_kw(P, Kt, W, d)
+    _h_cols(Hi, Hv, Hc, d, P, Vt, nf)
+    for a in range(nf):
+        for r in range(d):
+            va = Vt[a, r]
+            for c in range(nf):
+                P[a, c] -= va * Kt[r, c]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
 def _cholesky_solve(S, d, W, X, Lc):  # pragma: no cover - compiled
     """X[:d] = S^-1 W[:d] for S (d, d) symmetric positive definite (d <= 3); Lc is scratch."""
     w = W.shape[1]
@@ -214,7 +255,273 @@ def _cholesky_solve(S, d, W, X, Lc):  # pragma: no cover - compiled
             X[r, c] = s / Lc[r, r]
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _sparse_h(upd_H, u, d, Hi, Hv, Hc):  # pragma: no cover - compiled
+    """The non-zero entries of update u's H rows into Hi[u], Hv[u], Hc[u]."""
+    nf = upd_H.shape[2]
+    for r in range(d):
+        k = 0
+        for b in range(nf):
+            h = upd_H[u, r, b]
+            if h != 0.0:
+                Hi[u, r, k] = b
+                Hv[u, r, k] = h
+                k += 1
+        Hc[u, r] = k
+
+
 @numba.njit(cache=True, nogil=True)
+def _design_pass(Phi, B, Dd, Qf, process_noise, Pf, upd_ptr, upd_meas, upd_H, gmask, Ra, dims, slots, Pd_out,
+                 Fi, Fv, Fc, Hi, Hv, Hc, K_all):  # pragma: no cover - compiled
+    """The design covariance over the intervals, with every gain: Phi_f's non-zero nav
+    entries per interval into Fi, Fv, Fc (nc, n, nf), H's per update into Hi, Hv, Hc
+    (U, 3, nf), the gain (as K^T) into K_all (U, 3, nf)."""
+    nc = Phi.shape[0]
+    n = Phi.shape[1]
+    nf = Pf.shape[0]
+    X = np.zeros((nf, nf))
+    Xn = np.zeros((n, nf))
+    W = np.zeros((3, nf))
+    Zt = np.zeros((3, nf))
+    Vt = np.zeros((nf, 3))
+    S = np.zeros((3, 3))
+    Lc = np.zeros((3, 3))
+    for q in range(nc):
+        _sparse_rows(Phi[q], B[q], Fi[q], Fv[q], Fc[q])
+        D = Dd[q]
+        _congruence(Fi[q], Fv[q], Fc[q], D, Pf, Xn, X)
+        if process_noise:
+            for a in range(nf):
+                for c in range(nf):
+                    X[a, c] += Qf[q, a, c]
+        _sym_into(X, Pf)
+        for u in range(upd_ptr[q], upd_ptr[q + 1]):
+            i = upd_meas[u]
+            d = dims[i]
+            _sparse_h(upd_H, u, d, Hi, Hv, Hc)
+            Hiu, Hvu, Hcu, Kt = Hi[u], Hv[u], Hc[u], K_all[u]
+            # K^T = S^-1 H Pf, S = H Pf H^T + Ra; the Joseph form A Pf A^T + K Ra K^T
+            _h_rows(Hiu, Hvu, Hcu, d, Pf, W)
+            _h_cols(Hiu, Hvu, Hcu, d, W, S)
+            for r in range(d):
+                for l in range(d):
+                    S[r, l] += Ra[i, r, l]
+            for r in range(d):
+                for l in range(r):
+                    v = 0.5 * (S[r, l] + S[l, r])
+                    S[r, l] = v
+                    S[l, r] = v
+            _cholesky_solve(S, d, W, Kt, Lc)
+            for r in range(d):
+                for b in range(nf):
+                    Kt[r, b] *= gmask[b]
+            _joseph(Pf, Hiu, Hvu, Hcu, d, Kt, W, Vt)
+            for r in range(d):
+                for c in range(nf):
+                    v = 0.0
+                    for l in range(d):
+                        v -= 0.5 * Ra[i, r, l] * Kt[l, c]
+                    Zt[r, c] = v
+            _rank_update(Pf, Kt, Zt, d)
+            for a in range(nf):
+                for c in range(a):
+                    v = 0.5 * (Pf[a, c] + Pf[c, a])
+                    Pf[a, c] = v
+                    Pf[c, a] = v
+        s_ = slots[q]
+        if s_ >= 0:
+            Pd_out[s_] = Pf
+
+
+@numba.njit(cache=True, nogil=True)
+def _constants_pass(Fi, Fv, Fc, Dd, U, ec, upd_ptr, upd_meas, upd_Hp, inst_cols, Hi, Hv, Hc, K_all, dims, slots,
+                    S_out):  # pragma: no cover - compiled
+    """The constants' errors ec over the intervals: Phi_f ec + U, then A ec and the
+    installation's constants the filter does not carry at each update."""
+    nc = Fi.shape[0]
+    n = Fi.shape[1]
+    nf, P = ec.shape
+    E = np.zeros((nf, P))
+    He = np.zeros((3, P))
+    for q in range(nc):
+        _left(Fi[q], Fv[q], Fc[q], Dd[q], ec, E)
+        for a in range(nf):
+            for c in range(P):
+                ec[a, c] = E[a, c]
+        for a in range(n):
+            for c in range(P):
+                ec[a, c] += U[q, a, c]
+        for u in range(upd_ptr[q], upd_ptr[q + 1]):
+            d = dims[upd_meas[u]]
+            Kt = K_all[u]
+            _h_rows(Hi[u], Hv[u], Hc[u], d, ec, He)
+            _minus_kw(ec, Kt, He, d)
+            for c in range(inst_cols.shape[0]):
+                col = inst_cols[c]
+                for a in range(nf):
+                    v = 0.0
+                    for r in range(d):
+                        v += Kt[r, a] * upd_Hp[u, r, c]
+                    ec[a, col] -= v
+        s_ = slots[q]
+        if s_ >= 0:
+            S_out[s_] = ec
+
+
+@numba.njit(cache=True, nogil=True)
+def _source_pass(j, Fi, Fv, Fc, Dd, B, Gam, alp, Qx, rs, smap, Pss, Cs, Pee, upd_ptr, upd_meas, Hi, Hv, Hc,
+                 K_all, Ls, Lnz, R, Rnz, dims, slots, P_out):  # pragma: no cover - compiled
+    """Source j's Pee, Pss, Cs over the intervals, with the gains of :func:`_design_pass`."""
+    nc = Fi.shape[0]
+    n = Fi.shape[1]
+    nf = Pee.shape[1]
+    Pj = Pee[j]
+    X = np.zeros((nf, nf))
+    Xn = np.zeros((n, nf))
+    Ds = np.zeros((nf, 3))
+    Ct = np.zeros((nf, 3))
+    Vt = np.zeros((nf, 3))
+    T = np.zeros((3, nf))
+    Cn = np.zeros((3, nf))
+    Pn = np.zeros((3, 3))
+    idx = np.zeros(n + 3, dtype=np.int64)
+    tdx = np.zeros(n + 3, dtype=np.int64)
+    W = np.zeros((3, nf))
+    Zt = np.zeros((3, nf))
+    Yt = np.zeros((3, nf))
+    G = np.zeros((3, 3))
+    HY = np.zeros((3, 3))
+    Qc = np.zeros((3, 3))
+    r_j = rs[j]
+    # the filter states and truth states of M Qx M^T: the nav block, the carried shaping states
+    cnt = n
+    for a in range(n):
+        idx[a] = a
+        tdx[a] = a
+    for k in range(r_j):
+        if smap[j, k] >= 0:
+            idx[cnt] = smap[j, k]
+            tdx[cnt] = n + k
+            cnt += 1
+    for q in range(nc):
+        Fiq, Fvq, Fcq, D = Fi[q], Fv[q], Fc[q], Dd[q]
+        _congruence(Fiq, Fvq, Fcq, D, Pj, Xn, X)
+        Qj = Qx[q, j]
+        for a in range(cnt):
+            for c in range(cnt):
+                X[idx[a], idx[c]] += Qj[tdx[a], tdx[c]]
+        if r_j > 0:
+            # the shaping columns Ds of D = M Pa - Phi_f M; V = Cs Phi_f^T (as Vt = Phi_f Cs^T);
+            # T = Pss Ds^T / 2 + V: Pee gains Ds Pss Ds^T + Ds V + V^T Ds^T = E + E^T, E = Ds T,
+            # added as 2 E before the symmetrization (Ds: nav rows and the carried states' rows)
+            for c in range(nf):
+                for k in range(3):
+                    Ds[c, k] = 0.0
+            for k in range(r_j):
+                rk = smap[j, k]
+                for c in range(n):
+                    Ds[c, k] = Gam[q, j, c, k] - (B[q, c, rk - n] if rk >= 0 else 0.0)
+                if rk >= 0:
+                    Ds[rk, k] = alp[q, j, k] - D[rk - n]
+            for k in range(3):
+                for c in range(nf):
+                    Ct[c, k] = Cs[j, k, c]
+            _left(Fiq, Fvq, Fcq, D, Ct, Vt)
+            for k in range(r_j):
+                for c in range(nf):
+                    v = 0.0
+                    for l in range(r_j):
+                        v += Pss[j, k, l] * Ds[c, l]
+                    T[k, c] = 0.5 * v + Vt[c, k]
+            for a in range(cnt):
+                ra = idx[a]
+                for k in range(r_j):
+                    da = 2.0 * Ds[ra, k]
+                    if da != 0.0:
+                        for c in range(nf):
+                            X[ra, c] += da * T[k, c]
+            # Cs <- alpha (Pss Ds^T + V) + the shaping rows of Qx M^T; Pss <- alpha Pss alpha + Qss
+            for k in range(r_j):
+                ak = alp[q, j, k]
+                for c in range(nf):
+                    Cn[k, c] = ak * (2.0 * (T[k, c] - Vt[c, k]) + Vt[c, k])
+                for c in range(n):
+                    Cn[k, c] += Qj[n + k, c]
+                for l in range(r_j):
+                    rl = smap[j, l]
+                    if rl >= 0:
+                        Cn[k, rl] += Qj[n + k, n + l]
+                    Pn[k, l] = ak * Pss[j, k, l] * alp[q, j, l] + Qj[n + k, n + l]
+            for k in range(r_j):
+                for c in range(nf):
+                    Cs[j, k, c] = Cn[k, c]
+                for l in range(r_j):
+                    Pss[j, k, l] = 0.5 * (Pn[k, l] + Pn[l, k])
+        _sym_into(X, Pj)
+        # the updates: A Pee A^T (as (Pee - K H Pee) - (.) H^T K^T, the Joseph form's order),
+        # then K M K^T + (A Y) K^T + K (A Y)^T with M = R + Ls Pss Ls^T and Y = Cs^T Ls^T (the
+        # source's own error and its correlation with the state) as one symmetric rank-d term
+        for u in range(upd_ptr[q], upd_ptr[q + 1]):
+            i = upd_meas[u]
+            d = dims[i]
+            Hiu, Hvu, Hcu, Kt = Hi[u], Hv[u], Hc[u], K_all[u]
+            own = Lnz[i, j] and r_j > 0
+            extra = own or Rnz[i, j]
+            if extra:
+                for r in range(d):
+                    for l in range(d):
+                        G[r, l] = R[i, j, r, l] if Rnz[i, j] else 0.0
+                for r in range(d):
+                    for c in range(nf):
+                        Yt[r, c] = 0.0
+            if own:
+                for r in range(d):
+                    for k in range(r_j):
+                        lk = Ls[i, j, r, k]
+                        if lk != 0.0:
+                            for c in range(nf):
+                                Yt[r, c] += lk * Cs[j, k, c]
+                _h_cols(Hiu, Hvu, Hcu, d, Yt, HY)  # HY[r, l] = (H Y)[l, r]
+                for r in range(d):
+                    for l in range(d):
+                        v = 0.0
+                        for k in range(r_j):
+                            for m in range(r_j):
+                                v += Ls[i, j, r, k] * Pss[j, k, m] * Ls[i, j, l, m]
+                        G[r, l] += v
+            if r_j > 0:
+                # Cs <- Cs A^T + Pss Ls^T K^T = Cs - (Cs H^T - Pss Ls^T) K^T
+                for k in range(r_j):
+                    for r in range(d):
+                        v = 0.0
+                        for m in range(Hcu[r]):
+                            v += Cs[j, k, Hiu[r, m]] * Hvu[r, m]
+                        if own:
+                            for m in range(r_j):
+                                v -= Pss[j, k, m] * Ls[i, j, r, m]
+                        Qc[k, r] = v
+                for k in range(r_j):
+                    for r in range(d):
+                        qk = Qc[k, r]
+                        for c in range(nf):
+                            Cs[j, k, c] -= qk * Kt[r, c]
+            _joseph(Pj, Hiu, Hvu, Hcu, d, Kt, W, Vt)
+            if extra:
+                # Z^T = -((A Y)^T + M K^T / 2), (A Y)^T = Y^T - (H Y)^T K^T
+                for r in range(d):
+                    for c in range(nf):
+                        v = Yt[r, c]
+                        for l in range(d):
+                            v -= HY[r, l] * Kt[l, c] if own else 0.0
+                            v += 0.5 * G[r, l] * Kt[l, c]
+                        Zt[r, c] = -v
+                _rank_update(Pj, Kt, Zt, d)
+        s_ = slots[q]
+        if s_ >= 0:
+            _sym_into(Pj, P_out[s_, j])
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
 def event_pass(Phi, B, Dd, Qf, U, Gam, alp, Qx, process_noise, rs, smap, Pss, Cs, Pee, ec, Pf,
                upd_ptr, upd_meas, upd_H, upd_Hp, inst_cols, gmask, Ls, Lnz, R, Rnz, Ra, dims, slots,
                S_out, P_out, Pd_out):  # pragma: no cover - compiled
@@ -228,230 +535,28 @@ def event_pass(Phi, B, Dd, Qf, U, Gam, alp, Qx, process_noise, rs, smap, Pss, Cs
     Cs (Jt, 3, nf), Pee (Jt, nf, nf), ec (nf, P), Pf (nf, nf), updated in place.  Updates
     as :func:`event_pass_reference`'s, with Ls (M, Jt, 3, 3) the shaping columns of L and
     Lnz, Rnz (M, Jt) where L and R are non-zero.
+
+    The gains depend on the design alone, so the design goes first over every interval
+    (keeping its gains), then the constants' errors and each source over every interval
+    on its own, in parallel.
     """
-    nc = Phi.shape[0]
-    n = Phi.shape[1]
-    Jt = Pee.shape[0]
+    nc, n = Phi.shape[0], Phi.shape[1]
     nf = Pf.shape[0]
-    P = ec.shape[1]
-    Fi = np.zeros((n, nf), dtype=np.int64)
-    Fv = np.zeros((n, nf))
-    Fc = np.zeros(n, dtype=np.int64)
-    X = np.zeros((nf, nf))
-    Xt = np.zeros((nf, nf))
-    E = np.zeros((nf, P))
-    Ds = np.zeros((nf, 3))
-    Dst = np.zeros((3, nf))
-    Ct = np.zeros((nf, 3))
-    Vt = np.zeros((nf, 3))
-    PD = np.zeros((3, nf))
-    Cn = np.zeros((3, nf))
-    Pn = np.zeros((3, 3))
-    idx = np.zeros(n + 3, dtype=np.int64)
-    tdx = np.zeros(n + 3, dtype=np.int64)
-    Hi = np.zeros((3, nf), dtype=np.int64)
-    Hv = np.zeros((3, nf))
-    Hc = np.zeros(3, dtype=np.int64)
-    W = np.zeros((3, nf))
-    Kt = np.zeros((3, nf))
-    Zt = np.zeros((3, nf))
-    Yt = np.zeros((3, nf))
-    He = np.zeros((3, P))
-    S = np.zeros((3, 3))
-    G = np.zeros((3, 3))
-    HY = np.zeros((3, 3))
-    Qc = np.zeros((3, 3))
-    Lc = np.zeros((3, 3))
-    for q in range(nc):
-        _sparse_rows(Phi[q], B[q], Fi, Fv, Fc)
-        D = Dd[q]
-        # -- every source over the interval
-        for j in range(Jt):
-            Pj = Pee[j]
-            _congruence(Fi, Fv, Fc, D, Pj, X, Xt)
-            Qj = Qx[q, j]
-            # M Qx M^T: the nav block and the shaping states the filter carries
-            cnt = n
-            for a in range(n):
-                idx[a] = a
-                tdx[a] = a
-            r = rs[j]
-            for k in range(r):
-                if smap[j, k] >= 0:
-                    idx[cnt] = smap[j, k]
-                    tdx[cnt] = n + k
-                    cnt += 1
-            for a in range(cnt):
-                for c in range(cnt):
-                    X[idx[a], idx[c]] += Qj[tdx[a], tdx[c]]
-            if r > 0:
-                # the shaping columns of D, and V = Cs Phi_f^T (as its transpose Vt)
-                for c in range(nf):
-                    for k in range(3):
-                        Ds[c, k] = 0.0
-                for k in range(r):
-                    rk = smap[j, k]
-                    for c in range(n):
-                        Ds[c, k] = Gam[q, j, c, k] - (B[q, c, rk - n] if rk >= 0 else 0.0)
-                    if rk >= 0:
-                        Ds[rk, k] = alp[q, j, k] - D[rk - n]
-                for k in range(3):
-                    for c in range(nf):
-                        Dst[k, c] = Ds[c, k]
-                        Ct[c, k] = Cs[j, k, c]
-                _left(Fi, Fv, Fc, D, Ct, Vt)
-                # PD = Pss Ds^T + V; Pee += Ds PD + V^T Ds^T
-                for k in range(r):
-                    for c in range(nf):
-                        s = 0.0
-                        for l in range(r):
-                            s += Pss[j, k, l] * Ds[c, l]
-                        PD[k, c] = s + Vt[c, k]
-                for a in range(nf):
-                    for k in range(r):
-                        da = Ds[a, k]
-                        va = Vt[a, k]
-                        for c in range(nf):
-                            X[a, c] += da * PD[k, c] + va * Dst[k, c]
-                # Cs <- alpha PD + the shaping rows of Qx M^T; Pss <- alpha Pss alpha + Qss
-                for k in range(r):
-                    ak = alp[q, j, k]
-                    for c in range(nf):
-                        Cn[k, c] = ak * PD[k, c]
-                    for c in range(n):
-                        Cn[k, c] += Qj[n + k, c]
-                    for l in range(r):
-                        rl = smap[j, l]
-                        if rl >= 0:
-                            Cn[k, rl] += Qj[n + k, n + l]
-                        Pn[k, l] = ak * Pss[j, k, l] * alp[q, j, l] + Qj[n + k, n + l]
-                for k in range(r):
-                    for c in range(nf):
-                        Cs[j, k, c] = Cn[k, c]
-                    for l in range(r):
-                        Pss[j, k, l] = 0.5 * (Pn[k, l] + Pn[l, k])
-            _sym_into(X, Pj)
-        # -- the constants' errors and the design covariance
-        _left(Fi, Fv, Fc, D, ec, E)
-        for a in range(nf):
-            for c in range(P):
-                ec[a, c] = E[a, c]
-        for a in range(n):
-            for c in range(P):
-                ec[a, c] += U[q, a, c]
-        _congruence(Fi, Fv, Fc, D, Pf, X, Xt)
-        if process_noise:
-            for a in range(nf):
-                for c in range(nf):
-                    X[a, c] += Qf[q, a, c]
-        _sym_into(X, Pf)
-        # -- the updates due at the interval's end, in order
-        for u in range(upd_ptr[q], upd_ptr[q + 1]):
-            i = upd_meas[u]
-            d = dims[i]
-            for r in range(d):
-                k = 0
-                for b in range(nf):
-                    h = upd_H[u, r, b]
-                    if h != 0.0:
-                        Hi[r, k] = b
-                        Hv[r, k] = h
-                        k += 1
-                Hc[r] = k
-            # the gain from the design: K^T = S^-1 H Pf, S = H Pf H^T + Ra; Joseph's form as
-            # Pf - K Z^T - Z K^T with Z^T = H Pf - S K^T / 2
-            _h_rows(Hi, Hv, Hc, d, Pf, W)
-            _h_cols(Hi, Hv, Hc, d, W, S)
-            for r in range(d):
-                for l in range(d):
-                    S[r, l] += Ra[i, r, l]
-            for r in range(d):
-                for l in range(r):
-                    s = 0.5 * (S[r, l] + S[l, r])
-                    S[r, l] = s
-                    S[l, r] = s
-            _cholesky_solve(S, d, W, Kt, Lc)
-            for r in range(d):
-                for b in range(nf):
-                    Kt[r, b] *= gmask[b]
-            for r in range(d):
-                for c in range(nf):
-                    s = W[r, c]
-                    for l in range(d):
-                        s -= 0.5 * S[r, l] * Kt[l, c]
-                    Zt[r, c] = s
-            _rank_update(Pf, Kt, Zt, d)
-            # every source: A Pee A^T + K L Pxx L^T K^T + cross terms + K R K^T, as one rank-d
-            # update with Z^T = H Pee - Y^T - G K^T / 2, Y = Cs^T Ls^T and
-            # G = H Pee H^T + R + Ls Pss Ls^T - H Y - Y^T H^T
-            for j in range(Jt):
-                Pj = Pee[j]
-                _h_rows(Hi, Hv, Hc, d, Pj, W)
-                _h_cols(Hi, Hv, Hc, d, W, G)
-                if Rnz[i, j]:
-                    for r in range(d):
-                        for l in range(d):
-                            G[r, l] += R[i, j, r, l]
-                r_j = rs[j]
-                own = Lnz[i, j] and r_j > 0
-                for r in range(d):
-                    for c in range(nf):
-                        Yt[r, c] = 0.0
-                if own:
-                    for r in range(d):
-                        for k in range(r_j):
-                            lk = Ls[i, j, r, k]
-                            if lk != 0.0:
-                                for c in range(nf):
-                                    Yt[r, c] += lk * Cs[j, k, c]
-                    _h_cols(Hi, Hv, Hc, d, Yt, HY)  # (Y^T H^T)[r, l] = (H Y)[l, r]
-                    for r in range(d):
-                        for l in range(d):
-                            s = 0.0
-                            for k in range(r_j):
-                                for m in range(r_j):
-                                    s += Ls[i, j, r, k] * Pss[j, k, m] * Ls[i, j, l, m]
-                            G[r, l] += s - HY[r, l] - HY[l, r]
-                for r in range(d):
-                    for c in range(nf):
-                        s = W[r, c] - Yt[r, c]
-                        for l in range(d):
-                            s -= 0.5 * G[r, l] * Kt[l, c]
-                        Zt[r, c] = s
-                if r_j > 0:
-                    # Cs <- Cs A^T + Pss Ls^T K^T = Cs - (Cs H^T - Pss Ls^T) K^T
-                    for k in range(r_j):
-                        for r in range(d):
-                            s = 0.0
-                            for m in range(Hc[r]):
-                                s += Cs[j, k, Hi[r, m]] * Hv[r, m]
-                            if own:
-                                for m in range(r_j):
-                                    s -= Pss[j, k, m] * Ls[i, j, r, m]
-                            Qc[k, r] = s
-                    for k in range(r_j):
-                        for r in range(d):
-                            qk = Qc[k, r]
-                            for c in range(nf):
-                                Cs[j, k, c] -= qk * Kt[r, c]
-                _rank_update(Pj, Kt, Zt, d)
-            # the constants' errors: A ec, then the installation's constants the filter misses
-            _h_rows(Hi, Hv, Hc, d, ec, He)
-            for a in range(nf):
-                for r in range(d):
-                    ka = Kt[r, a]
-                    if ka != 0.0:
-                        for c in range(P):
-                            ec[a, c] -= ka * He[r, c]
-            for c in range(inst_cols.shape[0]):
-                col = inst_cols[c]
-                for a in range(nf):
-                    s = 0.0
-                    for r in range(d):
-                        s += Kt[r, a] * upd_Hp[u, r, c]
-                    ec[a, col] -= s
-        s_ = slots[q]
-        if s_ >= 0:
-            S_out[s_] = ec
-            P_out[s_] = Pee
-            Pd_out[s_] = Pf
+    nu = max(1, upd_ptr[nc])
+    Fi = np.zeros((nc, n, nf), dtype=np.int64)
+    Fv = np.zeros((nc, n, nf))
+    Fc = np.zeros((nc, n), dtype=np.int64)
+    Hi = np.zeros((nu, 3, nf), dtype=np.int64)
+    Hv = np.zeros((nu, 3, nf))
+    Hc = np.zeros((nu, 3), dtype=np.int64)
+    K_all = np.zeros((nu, 3, nf))
+    _design_pass(Phi, B, Dd, Qf, process_noise, Pf, upd_ptr, upd_meas, upd_H, gmask, Ra, dims, slots, Pd_out,
+                 Fi, Fv, Fc, Hi, Hv, Hc, K_all)
+    Jt = Pee.shape[0]
+    for t in numba.prange(Jt + 1):
+        if t == 0:
+            _constants_pass(Fi, Fv, Fc, Dd, U, ec, upd_ptr, upd_meas, upd_Hp, inst_cols, Hi, Hv, Hc, K_all, dims,
+                            slots, S_out)
+        else:
+            _source_pass(t - 1, Fi, Fv, Fc, Dd, B, Gam, alp, Qx, rs, smap, Pss, Cs, Pee, upd_ptr, upd_meas, Hi, Hv,
+                         Hc, K_all, Ls, Lnz, R, Rnz, dims, slots, P_out)
