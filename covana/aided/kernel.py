@@ -147,28 +147,30 @@ def _left(Fi, Fv, Fc, Dd, X, out):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _congruence(Fi, Fv, Fc, Dd, P, Xn, X):  # pragma: no cover - compiled
-    """X = Phi_f P Phi_f^T for Phi_f = [[Phi, B], [0, diag(Dd)]] and P symmetric, by blocks:
-    Xn = [Phi, B] P (scratch, (n, nf)), then the nav block's lower triangle from Xn, the
-    cross block Xn diag(Dd), the filter block Dd P Dd; X symmetric."""
+def _congruence(Fi, Fv, Fc, Dd, P, Xn):  # pragma: no cover - compiled
+    """P <- Phi_f P Phi_f^T in place for Phi_f = [[Phi, B], [0, diag(Dd)]] and P symmetric,
+    by blocks: Xn = [Phi, B] P (scratch, (n, nf)), then the nav block's lower triangle and
+    the cross block from Xn, the filter block Dd P Dd (its lower triangle); P symmetric."""
     n = Fc.shape[0]
     nf = P.shape[0]
     _h_rows(Fi, Fv, Fc, n, P, Xn)
-    for a in range(n):
-        for c in range(a + 1):
-            s = 0.0
-            for k in range(Fc[c]):
-                s += Fv[c, k] * Xn[a, Fi[c, k]]
-            X[a, c] = s
-            X[c, a] = s
-        for r in range(n, nf):
-            v = Xn[a, r] * Dd[r - n]
-            X[a, r] = v
-            X[r, a] = v
     for r in range(n, nf):
         dr = Dd[r - n]
-        for c in range(n, nf):
-            X[r, c] = dr * P[r, c] * Dd[c - n]
+        for c in range(n, r + 1):
+            v = dr * P[r, c] * Dd[c - n]
+            P[r, c] = v
+            P[c, r] = v
+    for a in range(n):
+        for c in range(a + 1):
+            v = 0.0
+            for k in range(Fc[c]):
+                v += Fv[c, k] * Xn[a, Fi[c, k]]
+            P[a, c] = v
+            P[c, a] = v
+        for r in range(n, nf):
+            v = Xn[a, r] * Dd[r - n]
+            P[a, r] = v
+            P[r, a] = v
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -279,7 +281,6 @@ def _design_pass(Phi, B, Dd, Qf, process_noise, Pf, upd_ptr, upd_meas, upd_H, gm
     nc = Phi.shape[0]
     n = Phi.shape[1]
     nf = Pf.shape[0]
-    X = np.zeros((nf, nf))
     Xn = np.zeros((n, nf))
     W = np.zeros((3, nf))
     Zt = np.zeros((3, nf))
@@ -289,12 +290,14 @@ def _design_pass(Phi, B, Dd, Qf, process_noise, Pf, upd_ptr, upd_meas, upd_H, gm
     for q in range(nc):
         _sparse_rows(Phi[q], B[q], Fi[q], Fv[q], Fc[q])
         D = Dd[q]
-        _congruence(Fi[q], Fv[q], Fc[q], D, Pf, Xn, X)
+        _congruence(Fi[q], Fv[q], Fc[q], D, Pf, Xn)
         if process_noise:
             for a in range(nf):
-                for c in range(nf):
-                    X[a, c] += Qf[q, a, c]
-        _sym_into(X, Pf)
+                for c in range(a + 1):
+                    v = 0.5 * (Qf[q, a, c] + Qf[q, c, a])
+                    Pf[a, c] += v
+                    if c != a:
+                        Pf[c, a] += v
         for u in range(upd_ptr[q], upd_ptr[q + 1]):
             i = upd_meas[u]
             d = dims[i]
@@ -376,11 +379,11 @@ def _source_pass(j, Fi, Fv, Fc, Dd, B, Gam, alp, Qx, rs, smap, Pss, Cs, Pee, upd
     n = Fi.shape[1]
     nf = Pee.shape[1]
     Pj = Pee[j]
-    X = np.zeros((nf, nf))
     Xn = np.zeros((n, nf))
     Ds = np.zeros((nf, 3))
-    Ct = np.zeros((nf, 3))
     Vt = np.zeros((nf, 3))
+    V = np.zeros((3, nf))
+    PD = np.zeros((3, nf))
     T = np.zeros((3, nf))
     Cn = np.zeros((3, nf))
     Pn = np.zeros((3, 3))
@@ -405,15 +408,18 @@ def _source_pass(j, Fi, Fv, Fc, Dd, B, Gam, alp, Qx, rs, smap, Pss, Cs, Pee, upd
             cnt += 1
     for q in range(nc):
         Fiq, Fvq, Fcq, D = Fi[q], Fv[q], Fc[q], Dd[q]
-        _congruence(Fiq, Fvq, Fcq, D, Pj, Xn, X)
+        _congruence(Fiq, Fvq, Fcq, D, Pj, Xn)
         Qj = Qx[q, j]
         for a in range(cnt):
-            for c in range(cnt):
-                X[idx[a], idx[c]] += Qj[tdx[a], tdx[c]]
+            for c in range(a + 1):
+                v = 0.5 * (Qj[tdx[a], tdx[c]] + Qj[tdx[c], tdx[a]])
+                Pj[idx[a], idx[c]] += v
+                if c != a:
+                    Pj[idx[c], idx[a]] += v
         if r_j > 0:
-            # the shaping columns Ds of D = M Pa - Phi_f M; V = Cs Phi_f^T (as Vt = Phi_f Cs^T);
-            # T = Pss Ds^T / 2 + V: Pee gains Ds Pss Ds^T + Ds V + V^T Ds^T = E + E^T, E = Ds T,
-            # added as 2 E before the symmetrization (Ds: nav rows and the carried states' rows)
+            # the shaping columns Ds of D = M Pa - Phi_f M; V = Cs Phi_f^T;
+            # T = Pss Ds^T / 2 + V: Pee gains Ds Pss Ds^T + Ds V + V^T Ds^T = E + E^T, E = Ds T
+            # (Ds: nav rows and the carried states' rows)
             for c in range(nf):
                 for k in range(3):
                     Ds[c, k] = 0.0
@@ -423,28 +429,36 @@ def _source_pass(j, Fi, Fv, Fc, Dd, B, Gam, alp, Qx, rs, smap, Pss, Cs, Pee, upd
                     Ds[c, k] = Gam[q, j, c, k] - (B[q, c, rk - n] if rk >= 0 else 0.0)
                 if rk >= 0:
                     Ds[rk, k] = alp[q, j, k] - D[rk - n]
-            for k in range(3):
-                for c in range(nf):
-                    Ct[c, k] = Cs[j, k, c]
-            _left(Fiq, Fvq, Fcq, D, Ct, Vt)
+            Cj = Cs[j]
+            _h_cols(Fiq, Fvq, Fcq, n, Cj, V, r_j)
+            for k in range(r_j):
+                for c in range(n, nf):
+                    V[k, c] = Cj[k, c] * D[c - n]
             for k in range(r_j):
                 for c in range(nf):
                     v = 0.0
                     for l in range(r_j):
                         v += Pss[j, k, l] * Ds[c, l]
-                    T[k, c] = 0.5 * v + Vt[c, k]
+                    PD[k, c] = v
+                    T[k, c] = 0.5 * v + V[k, c]
+            # E on Ds's rows, E^T on its columns
             for a in range(cnt):
                 ra = idx[a]
                 for k in range(r_j):
-                    da = 2.0 * Ds[ra, k]
-                    if da != 0.0:
+                    dk = Ds[ra, k]
+                    if dk != 0.0:
                         for c in range(nf):
-                            X[ra, c] += da * T[k, c]
+                            Pj[ra, c] += dk * T[k, c]
+            for c in range(nf):
+                for k in range(r_j):
+                    t = T[k, c]
+                    for a in range(cnt):
+                        Pj[c, idx[a]] += t * Ds[idx[a], k]
             # Cs <- alpha (Pss Ds^T + V) + the shaping rows of Qx M^T; Pss <- alpha Pss alpha + Qss
             for k in range(r_j):
                 ak = alp[q, j, k]
                 for c in range(nf):
-                    Cn[k, c] = ak * (2.0 * (T[k, c] - Vt[c, k]) + Vt[c, k])
+                    Cn[k, c] = ak * (PD[k, c] + V[k, c])
                 for c in range(n):
                     Cn[k, c] += Qj[n + k, c]
                 for l in range(r_j):
@@ -457,7 +471,6 @@ def _source_pass(j, Fi, Fv, Fc, Dd, B, Gam, alp, Qx, rs, smap, Pss, Cs, Pee, upd
                     Cs[j, k, c] = Cn[k, c]
                 for l in range(r_j):
                     Pss[j, k, l] = 0.5 * (Pn[k, l] + Pn[l, k])
-        _sym_into(X, Pj)
         # the updates: A Pee A^T (as (Pee - K H Pee) - (.) H^T K^T, the Joseph form's order),
         # then K M K^T + (A Y) K^T + K (A Y)^T with M = R + Ls Pss Ls^T and Y = Cs^T Ls^T (the
         # source's own error and its correlation with the state) as one symmetric rank-d term
