@@ -14,7 +14,8 @@ turns, a roundabout, the 120 s tunnel) with the ``tactical-mems`` IMU at the def
   filter minus the installation terms (``gyro.bias``, ``accel.bias``).
 
 Each is timed as ``budget(analyse_aided(...))`` with outputs every 60 s, best of 3
-after one warm-up run (numba's compile and cache).  The targets (issue 18, "How it
+after one warm-up run (numba's compile and cache); the CPU time of every thread is printed
+beside it (on a machine shared with other work the wall time varies with their load).  The targets (issue 18, "How it
 must be shown", Benchmark): the land budget at most 2 s on 2 cores, and at most 3x
 the GNSS-alone one.
 
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import time
 
 import numpy as np
 from _timing import best_of
@@ -91,9 +93,14 @@ def main():
     print(f"  {'cores':<34}: {os.cpu_count()}, load average before {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
     seconds = {}
     for label, aiding in cases:
-        def run(aiding=aiding):
+        cpu = []
+
+        def run(aiding=aiding, cpu=cpu):
+            c = time.process_time()
             a = analyse_aided(path, sensor, aiding, times_s=times)
-            return a, budget(a)
+            b = budget(a)
+            cpu.append(time.process_time() - c)
+            return a, b
 
         t, (a, b) = best_of(run, args.repeat, warm_up=True)
         n_meas = {m.label: len(m.schedule.times(path.duration_s)) for m in aiding.measurements}
@@ -104,6 +111,8 @@ def main():
         print(f"    {'measurements':<32}: {sum(n_meas.values())} "
               f"({', '.join(f'{k} {v}' for k, v in n_meas.items())})")
         print(f"    {'budget(analyse_aided)':<32}: {t:8.3f} s (best of {args.repeat})")
+        print(f"    {'CPU time, every thread':<32}: {min(cpu[1:]):8.3f} s (best of {args.repeat}; the wall time "
+              f"on {os.cpu_count()} idle cores is at least this / {os.cpu_count()})")
     t_land, t_gnss = seconds[cases[0][0]], seconds[cases[1][0]]
     ratio = t_land / t_gnss
     print(f"  {'land / GNSS alone':<34}: {ratio:8.2f} x")

@@ -164,3 +164,25 @@ def test_drive_consider_state_and_gauss_markov_gnss_error(drive):
     ref, fast = _both(drive, load_sensor("tactical-mems"), a, [20.0, 75.0, 111.0, 150.0])
     assert ref.design.considered == ("gnss_position.lever_arm",)
     _check_same(ref, fast)
+
+
+def test_a_source_share_that_decays_to_nothing_stays_a_variance():
+    """A straight road north at 20 m/s, wheel speed and NHC at 10 Hz, GNSS for the first 60 s:
+    by 120 s GNSS's share of the roll and north tilt has decayed to ~1e-13 arcsec^2.  The
+    update in the Joseph form's order keeps it >= 0, as the reference's (the algebraically
+    equal P - K Z^T - Z K^T gave -2.5e-14 there, a NaN 1-sigma in the budget)."""
+    path = tr.build_path(tr.segments.Start(lat_deg=45.0, lon_deg=7.0, h_m=200.0, speed_mps=20.0),
+                         [tr.segments.Hold(duration_s=180.0)])
+    a = aiding_from_dict({"measurement": [
+        {"type": "odometer", "sigma": "0.005 m/s", "rate": "10 Hz", "scale_factor": "5000 ppm"},
+        {"type": "nhc", "sigma": "0.005 m/s", "rate": "10 Hz"},
+        {"type": "gnss_position", "sigma": "1 m", "rate": "1 Hz", "during": [[0, 60.0]]}]})
+    sensor = sensor_from_dict({
+        "name": "dr-imu", "gyro": {"bias": "0.0001 deg/h", "arw": "0.3 deg/sqrt(h)"},
+        "accel": {"bias": "10 ug", "vrw": "300 ug/sqrt(Hz)"},
+        "initial": {"heading": "0.1 deg", "velocity": "0.5 m/s"}})
+    ref, fast = _both(path, sensor, a, [60.0, 120.0, 180.0], baro=None)
+    for r in (ref, fast):
+        share = np.einsum("tqa,tjab,tqb->tjq", r.H, r.P_noise, r.H)  # each source's variance of each quantity
+        assert share.min() >= 0.0, share.min()
+    _check_same(ref, fast)
