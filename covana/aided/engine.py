@@ -26,7 +26,11 @@ Loan, every noise source's terms by the structured series of
 :mod:`covana.lincov.shaping`, the design's from the same); the steps of each
 interval are composed at once for all the intervals of a chunk (a loop over the
 step's place in its interval, batched over intervals), and the sequential work is
-per event only.
+per event only.  When every interval of a chunk is one step (aids at the model's
+rate) the step terms are the intervals' maps and nothing is composed.  The events run
+in :func:`covana.aided.kernel.event_pass`, which carries a source's shaping states
+only (:func:`_shaping_map` checks the structure it relies on; without it, and with
+``_REFERENCE``, the full algebra of :func:`covana.aided.kernel.event_pass_reference`).
 """
 
 from __future__ import annotations

@@ -6,6 +6,15 @@ constants' errors and the design covariance too, then each measurement due there
 updates them (the gain from the design covariance; Joseph form), and an output
 slot records them.  Many products of 10-30 square matrices per event: numpy's
 per-call overhead would dominate a Python loop over 10^4 events.
+
+:func:`event_pass_reference` forms every product whole.  :func:`event_pass` (the
+engine's) uses the terms' structure: a source's error depends on its truth state only
+through its <= 3 shaping states (the nav columns of M Phi_a - Phi_f M and of L are
+zero), Phi_f = [[Phi, B], [0, diag(Dd)]] is applied by its non-zero entries, and each
+update is a few rank-d products in the Joseph form's order.  The gains depend on the
+design alone, so it runs the design over a chunk first, then every source (and the
+constants' errors) over the chunk on its own, in parallel.  Both agree to round-off
+(tests/test_engine_fast_path.py).
 """
 
 from __future__ import annotations
