@@ -384,7 +384,11 @@ WARM_UP = (["modes"], ["budget", "stationary", "--imu", "fog-910", "--times", "6
            ["linearity", "flight", "--imu", "fog-910", "--times", "10", "--format", "csv"],
            ["trajectory", "flight", "--rate-hz", "1", "--duration-s", "10", "--out", "warm.csv"],
            ["simulate", "flight", "--imu", "fog-910", "--seed", "0", "--rate-hz", "10", "--every-s", "60",
-            "--out", "warm-sim.csv"])
+            "--out", "warm-sim.csv"],
+           # the aided engine's compiled event pass (about 15 s to compile on a fresh cache: a forked
+           # case that compiled it itself would spend its 20 s limit on that)
+           ["budget", "flight", "--imu", "fog-910", "--times", "10", "--format", "csv", "--aiding",
+            str(Path(__file__).resolve().parents[1] / "examples" / "aiding-gnss-outage.toml")])
 
 
 @pytest.fixture(scope="module", autouse=True)
