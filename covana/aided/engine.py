@@ -49,6 +49,9 @@ _CHUNK_STEPS = 2048
 #: Chunks whose step terms are built ahead, each in its own worker thread (the model is
 #: the slower half of the work: two builders keep the main thread's composition busy).
 _AHEAD = 2
+#: Threads of the structured pass's sources (Python threads, not numba's threading layer:
+#: safe under concurrent calls and forks whatever layer numba has).
+_KERNEL_THREADS = 2
 #: Longest interval composed at once (steps); longer ones are split by events that do nothing.
 _MAX_INTERVAL = 16
 #: Shaping states per source (the most channels of a sensor term).
@@ -389,7 +392,7 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             c = np.ascontiguousarray
             event_pass(c(Phi), c(Bf), c(Df), c(Qf), c(U), c(Gam), c(alp), c(Qa), design.process_noise, rs, smap,
                        Pss, Cs, Pee, ec, Pf, ptr, u_meas, u_H, u_Hp, inst_cols, gmask, Ls_all, Lnz, R_all, Rnz,
-                       Ra_all, dims, slot[gs].astype(np.int64), S_out, P_out, Pd_out)
+                       Ra_all, dims, slot[gs].astype(np.int64), S_out, P_out, Pd_out, pool=sources_pool)
             if progress is not None:
                 progress(c1, Kn)
             return
@@ -413,7 +416,7 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             event_pass(c(comp.Phi[:nc]), c(comp.B[:nc]), c(comp.D[:nc]), c(comp.Qf[:nc]), c(comp.U[:nc]),
                        c(comp.Gam[:nc]), c(comp.alp[:nc]), c(comp.Qx[:nc]), design.process_noise, rs, smap,
                        Pss, Cs, Pee, ec, Pf, ptr, u_meas, u_H, u_Hp, inst_cols, gmask, Ls_all, Lnz, R_all, Rnz,
-                       Ra_all, dims, slot[gs].astype(np.int64), S_out, P_out, Pd_out)
+                       Ra_all, dims, slot[gs].astype(np.int64), S_out, P_out, Pd_out, pool=sources_pool)
         elif nc:
             Pa = comp.augmented(n)[:nc]
             Phif_i, Qx = comp.design()[:nc], comp.Qx[:nc]
@@ -433,6 +436,8 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
 
     chunks = _chunk_bounds(Kn, due, Jt)
     pool = ThreadPoolExecutor(_AHEAD)
+    # the structured pass's sources, in two threads (the compiled passes release the GIL)
+    sources_pool = ThreadPoolExecutor(_KERNEL_THREADS) if fast and _KERNEL_THREADS > 1 else None
     try:
         ahead = [pool.submit(model, *c) for c in chunks[:_AHEAD]]
         for k, (c0, c1) in enumerate(chunks):
@@ -442,5 +447,7 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             _chunk(c0, c1, *terms)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+        if sources_pool is not None:
+            sources_pool.shutdown(wait=True)
     return S_out, P_out, Pd_out
 

@@ -13,7 +13,8 @@ through its <= 3 shaping states (the nav columns of M Phi_a - Phi_f M and of L a
 zero), Phi_f = [[Phi, B], [0, diag(Dd)]] is applied by its non-zero entries, and each
 update is a few rank-d products in the Joseph form's order.  The gains depend on the
 design alone, so it runs the design over a chunk first, then every source (and the
-constants' errors) over the chunk on its own, in parallel.  Both agree to round-off
+constants' errors) over the chunk on its own, in two Python threads (numba's threading
+layer is not used: it may be unsafe under concurrent calls or forks).  Both agree to round-off
 (tests/test_engine_fast_path.py).
 """
 
@@ -543,10 +544,22 @@ def _source_pass(j, Fi, Fv, Fc, Dd, B, Gam, alp, Qx, rs, smap, Pss, Cs, Pee, upd
             _sym_into(Pj, P_out[s_, j])
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
+@numba.njit(cache=True, nogil=True)
+def _group_pass(js, with_constants, Fi, Fv, Fc, Dd, B, U, Gam, alp, Qx, rs, smap, Pss, Cs, Pee, ec, upd_ptr,
+                upd_meas, upd_Hp, inst_cols, Hi, Hv, Hc, K_all, Ls, Lnz, R, Rnz, dims, slots, S_out,
+                P_out):  # pragma: no cover - compiled
+    """The sources js (and the constants' errors with ``with_constants``) over the intervals."""
+    if with_constants:
+        _constants_pass(Fi, Fv, Fc, Dd, U, ec, upd_ptr, upd_meas, upd_Hp, inst_cols, Hi, Hv, Hc, K_all, dims,
+                        slots, S_out)
+    for j in js:
+        _source_pass(j, Fi, Fv, Fc, Dd, B, Gam, alp, Qx, rs, smap, Pss, Cs, Pee, upd_ptr, upd_meas, Hi, Hv, Hc,
+                     K_all, Ls, Lnz, R, Rnz, dims, slots, P_out)
+
+
 def event_pass(Phi, B, Dd, Qf, U, Gam, alp, Qx, process_noise, rs, smap, Pss, Cs, Pee, ec, Pf,
                upd_ptr, upd_meas, upd_H, upd_Hp, inst_cols, gmask, Ls, Lnz, R, Rnz, Ra, dims, slots,
-               S_out, P_out, Pd_out):  # pragma: no cover - compiled
+               S_out, P_out, Pd_out, pool=None):
     """:func:`event_pass_reference` by the structure of its terms (equal to round-off).
 
     Per interval q: the truth's Phi (nc, n, n), its sources' shaping input Gam (nc, Jt, n, 3)
@@ -560,11 +573,12 @@ def event_pass(Phi, B, Dd, Qf, U, Gam, alp, Qx, process_noise, rs, smap, Pss, Cs
 
     The gains depend on the design alone, so the design goes first over every interval
     (keeping its gains), then the constants' errors and each source over every interval
-    on its own, in parallel.
+    on its own: in two groups of about equal work on ``pool`` (a
+    concurrent.futures.Executor; the compiled passes release the GIL), or in turn.
     """
     nc, n = Phi.shape[0], Phi.shape[1]
     nf = Pf.shape[0]
-    nu = max(1, upd_ptr[nc])
+    nu = max(1, int(upd_ptr[nc]))
     Fi = np.zeros((nc, n, nf), dtype=np.int64)
     Fv = np.zeros((nc, n, nf))
     Fc = np.zeros((nc, n), dtype=np.int64)
@@ -574,11 +588,19 @@ def event_pass(Phi, B, Dd, Qf, U, Gam, alp, Qx, process_noise, rs, smap, Pss, Cs
     K_all = np.zeros((nu, 3, nf))
     _design_pass(Phi, B, Dd, Qf, process_noise, Pf, upd_ptr, upd_meas, upd_H, gmask, Ra, dims, slots, Pd_out,
                  Fi, Fv, Fc, Hi, Hv, Hc, K_all)
-    Jt = Pee.shape[0]
-    for t in numba.prange(Jt + 1):
-        if t == 0:
-            _constants_pass(Fi, Fv, Fc, Dd, U, ec, upd_ptr, upd_meas, upd_Hp, inst_cols, Hi, Hv, Hc, K_all, dims,
-                            slots, S_out)
-        else:
-            _source_pass(t - 1, Fi, Fv, Fc, Dd, B, Gam, alp, Qx, rs, smap, Pss, Cs, Pee, upd_ptr, upd_meas, Hi, Hv,
-                         Hc, K_all, Ls, Lnz, R, Rnz, dims, slots, P_out)
+    # the work of each: a source with shaping states ~1.4 of a white one, the constants ~1.5
+    weights = [1.5] + [1.4 if r > 0 else 1.0 for r in rs]
+    groups, load = ([], []), [0.0, 0.0]
+    for t in sorted(range(len(weights)), key=lambda t: -weights[t]):
+        g = 0 if load[0] <= load[1] else 1
+        groups[g].append(t)
+        load[g] += weights[t]
+    args = (Fi, Fv, Fc, Dd, B, U, Gam, alp, Qx, rs, smap, Pss, Cs, Pee, ec, upd_ptr, upd_meas, upd_Hp, inst_cols,
+            Hi, Hv, Hc, K_all, Ls, Lnz, R, Rnz, dims, slots, S_out, P_out)
+    calls = [(np.array(sorted(t - 1 for t in g if t > 0), dtype=np.int64), 0 in g) for g in groups]
+    if pool is None:
+        for js, wc in calls:
+            _group_pass(js, wc, *args)
+        return
+    for f in [pool.submit(_group_pass, js, wc, *args) for js, wc in calls]:
+        f.result()
