@@ -428,9 +428,9 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             gs = ev[q0:q0 + nc]
             ptr, u_meas, u_H, u_Hp = updates(gs)
             c = np.ascontiguousarray
-            event_pass_reference(c(Pa), c(D), c(QMt), c(MQMt), c(Qx), c(Phif_i), c(comp.Qf[:nc]), Uf, Pxx, Cxe, Pee, ec, Pf,
-                       ptr, u_meas, u_H, u_Hp, inst_cols, gmask, L_all, R_all, Ra_all, dims,
-                       slot[gs].astype(np.int64), S_out, P_out, Pd_out)
+            event_pass_reference(c(Pa), c(D), c(QMt), c(MQMt), c(Qx), c(Phif_i), c(comp.Qf[:nc]), Uf, Pxx, Cxe,
+                                 Pee, ec, Pf, ptr, u_meas, u_H, u_Hp, inst_cols, gmask, L_all, R_all, Ra_all, dims,
+                                 slot[gs].astype(np.int64), S_out, P_out, Pd_out)
         if progress is not None:
             progress(c1, Kn)
 
