@@ -234,8 +234,9 @@ def _sigma(value, kind: str, dim: int, name: str, rng: KeyRange | None = None) -
     items = value if isinstance(value, list) else [value]
     if isinstance(value, list) and len(items) != dim:
         raise CovanaValueError(f"{name}: expected a scalar or {dim} values, found {len(items)}")
+    what = kind if rng is None else ""  # a type's sigma range names the type; a key's range speaks for itself
     rng = SIGMA_RANGES[kind] if rng is None else rng
-    out = np.array([_in_range(v, rng, f"{name}" if len(items) == 1 else f"{name}[{i}]", kind)
+    out = np.array([_in_range(v, rng, f"{name}" if len(items) == 1 else f"{name}[{i}]", what)
                     for i, v in enumerate(items)])
     return np.broadcast_to(out, (dim,)).copy()
 
@@ -345,7 +346,8 @@ def _measurement(d, i: int, source: str, label: str):
     install = {}
     for key in ("lever_arm", "lever_arm_sigma"):
         if key in d and not cls.LEVER_ARM:
-            raise CovanaValueError(f"{where}{key}: a {kind} has no lever arm; lever arms are for "
+            raise CovanaValueError(f"{where}{key}: {'an' if kind[0] in 'aeiou' or kind == 'nhc' else 'a'} {kind} has no lever arm; "
+                                   f"lever arms are for "
                                    f"{', '.join(t for t, c in TYPES.items() if c.LEVER_ARM)}")
     if "lever_arm" in d:
         install["lever_arm"] = _lever_arm(d["lever_arm"], f"{where}lever_arm")
