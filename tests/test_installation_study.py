@@ -50,3 +50,38 @@ def test_the_check_answers_the_question(capsys):
     assert main(["check", str(STUDY)]) == 1  # some sensors fail: exit 1
     out = capsys.readouterr().out
     assert "2 of 8 pass" in out
+
+
+def test_allocate_and_sweep_take_the_installation(tmp_path):
+    """A study around the car's aiding (its outage moved into the drive's first 100 s): the
+    allocation relaxes the tactical IMU to a 1-sigma horizontal limit that its verification
+    meets, and a sweep point is the library's analysis of the swept sensor with the filter's
+    design held."""
+    from covana.studies.allocate import allocate
+    from covana.studies.study import study_from_dict
+    from covana.studies.terms import with_isotropic
+    from covana.studies.trade import sweep
+
+    car = (EXAMPLES / "aiding-car.toml").read_text().replace("outages = [[490, 550]]", "outages = [[60, 100]]")
+    (tmp_path / "car.toml").write_text(car)
+    st = study_from_dict({
+        "scenarios": [{"ref": "drive", "label": "car", "aiding": "car.toml"}], "times_s": [100],
+        "sensors": ["tactical-mems"], "quantities": ["horiz_m"],
+        "requirement": [{"id": "r", "quantity": "horiz_m", "limit": "3 m", "at_s": 100}],
+        "allocate": {"sensor": "tactical-mems", "sources": ["gyro.arw", "gyro.scale_factor"], "name": "x"},
+        "costs": {"gyro.arw": {"price": 100, "at": "0.1 deg/sqrt(h)"},
+                  "gyro.scale_factor": {"price": 100, "at": "300 ppm"}}}, source="<t>", folder=tmp_path)
+    alloc = allocate(st)
+    assert bool(alloc.verification.passed.all()) and alloc.cost < alloc.base_cost  # relaxed, and it holds
+    # the allocated sensor analysed here: the 3 m limit met and active (the optimum sits on it;
+    # 1e-6 relative: the solver's tolerance)
+    mine = analyse_aided(st.path("car"), alloc.sensor, st.aiding["car"].designed_for(st.sensors["tactical-mems"]),
+                         times_s=[100.0], baro=st.baro(st.path("car")))
+    assert float(mine.sigma().horiz_m.iloc[-1]) == pytest.approx(3.0, rel=1e-6)
+    assert "aiding.gnss_position.lever_arm" in {p.source for p in st.analysis("car", "tactical-mems").sources.parameters}
+    path, sensor, aiding = st.path("car"), st.sensors["tactical-mems"], st.aiding["car"]
+    df = sweep(path, sensor, "gyro.scale_factor", [1e-4], quantity="horiz_m", time_s=100.0, aiding=aiding,
+               baro=st.baro(path))
+    swept = with_isotropic(sensor, "gyro.scale_factor", 1e-4)
+    direct = analyse_aided(path, swept, aiding.designed_for(sensor), times_s=[100.0], baro=st.baro(path))
+    assert float(df.error.iloc[0]) == pytest.approx(float(direct.sigma().horiz_m.iloc[-1]), rel=1e-9)
