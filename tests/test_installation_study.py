@@ -78,7 +78,8 @@ def test_allocate_and_sweep_take_the_installation(tmp_path):
     mine = analyse_aided(st.path("car"), alloc.sensor, st.aiding["car"].designed_for(st.sensors["tactical-mems"]),
                          times_s=[100.0], baro=st.baro(st.path("car")))
     assert float(mine.sigma().horiz_m.iloc[-1]) == pytest.approx(3.0, rel=1e-6)
-    assert "aiding.gnss_position.lever_arm" in {p.source for p in st.analysis("car", "tactical-mems").sources.parameters}
+    sources = {p.source for p in st.analysis("car", "tactical-mems").sources.parameters}
+    assert "aiding.gnss_position.lever_arm" in sources
     path, sensor, aiding = st.path("car"), st.sensors["tactical-mems"], st.aiding["car"]
     df = sweep(path, sensor, "gyro.scale_factor", [1e-4], quantity="horiz_m", time_s=100.0, aiding=aiding,
                baro=st.baro(path))

@@ -71,15 +71,11 @@ class AidedSources:
                                   np.asarray(m.sigma, float), m.tau_s) for m in measurements)
         self.noise = truth.noise + extra
 
-    n_params = property(lambda self: len(self.parameters))
-    sigma = property(lambda self: np.array([p.sigma for p in self.parameters]))
-    value = property(lambda self: np.array([p.value for p in self.parameters]))
-
-    def groups(self, by: str = "group"):
-        out: dict[str, list[int]] = {}
-        for k, p in enumerate(self.parameters):
-            out.setdefault(p.source if by == "group" else p.label, []).append(k)
-        return out
+    # SourceSet's own, over these parameters (they read ``self.parameters`` only)
+    n_params = SourceSet.n_params
+    sigma = SourceSet.sigma
+    value = SourceSet.value
+    groups = SourceSet.groups
 
 
 @dataclass

@@ -225,8 +225,7 @@ class FilterDesign:
         #: mass unbalance...) the filter does not estimate: its design leaves them out
         self.unestimated = tuple(dict.fromkeys(p.source for p in truth.parameters if p.kind == "input"
                                                and p.sigma > 0 and p.source not in estimated))
-        carried = {t.params for t in terms if t.kind == "constant"}
-        carried = {k for ps in carried for k in ps}
+        carried = {k for t in terms if t.kind == "constant" for k in t.params}
         if install is not None:  # the installation's constants the filter neither estimates nor considers
             self.unestimated += tuple(dict.fromkeys(
                 p.source for k, p in enumerate(install.parameters)

@@ -370,6 +370,15 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
                 u += 1
         return ptr, u_meas, u_H, u_Hp
 
+    def structured(gs, Phi, Bf, Df, Qf, U, Gam, alp, Qx):
+        """The structured pass over the intervals closed by the events ``gs``, from their maps
+        (a step's terms, or the composed intervals')."""
+        ptr, u_meas, u_H, u_Hp = updates(gs)
+        c = np.ascontiguousarray
+        event_pass(c(Phi), c(Bf), c(Df), c(Qf), c(U), c(Gam), c(alp), c(Qx), design.process_noise, rs, smap,
+                   Pss, Cs, Pee, ec, Pf, ptr, u_meas, u_H, u_Hp, inst_cols, gmask, Ls_all, Lnz, R_all, Rnz,
+                   Ra_all, dims, slot[gs].astype(np.int64), S_out, P_out, Pd_out, pool=sources_pool)
+
     def _chunk(c0, c1, Phi, U, Gam, alp, Qa, Bf, Df, Qf):
         """Compose the chunk's intervals and run its events (the main thread)."""
         nonlocal carry, carry_seg
@@ -387,12 +396,7 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
             # every interval one step (aids at the model's rate): the step's terms are its map
             nc = n_seg
             carry, carry_seg = None, -1
-            gs = ev[q0:q0 + nc]
-            ptr, u_meas, u_H, u_Hp = updates(gs)
-            c = np.ascontiguousarray
-            event_pass(c(Phi), c(Bf), c(Df), c(Qf), c(U), c(Gam), c(alp), c(Qa), design.process_noise, rs, smap,
-                       Pss, Cs, Pee, ec, Pf, ptr, u_meas, u_H, u_Hp, inst_cols, gmask, Ls_all, Lnz, R_all, Rnz,
-                       Ra_all, dims, slot[gs].astype(np.int64), S_out, P_out, Pd_out, pool=sources_pool)
+            structured(ev[q0:q0 + nc], Phi, Bf, Df, Qf, U, Gam, alp, Qa)
             if progress is not None:
                 progress(c1, Kn)
             return
@@ -410,13 +414,8 @@ def _propagate(path, truth, design, ms, due, grid, slot, n_out, X0, Pf0, baro, e
         else:
             carry, carry_seg = None, -1
         if nc and fast:
-            gs = ev[q0:q0 + nc]
-            ptr, u_meas, u_H, u_Hp = updates(gs)
-            c = np.ascontiguousarray
-            event_pass(c(comp.Phi[:nc]), c(comp.B[:nc]), c(comp.D[:nc]), c(comp.Qf[:nc]), c(comp.U[:nc]),
-                       c(comp.Gam[:nc]), c(comp.alp[:nc]), c(comp.Qx[:nc]), design.process_noise, rs, smap,
-                       Pss, Cs, Pee, ec, Pf, ptr, u_meas, u_H, u_Hp, inst_cols, gmask, Ls_all, Lnz, R_all, Rnz,
-                       Ra_all, dims, slot[gs].astype(np.int64), S_out, P_out, Pd_out, pool=sources_pool)
+            structured(ev[q0:q0 + nc], comp.Phi[:nc], comp.B[:nc], comp.D[:nc], comp.Qf[:nc], comp.U[:nc],
+                       comp.Gam[:nc], comp.alp[:nc], comp.Qx[:nc])
         elif nc:
             Pa = comp.augmented(n)[:nc]
             Phif_i, Qx = comp.design()[:nc], comp.Qx[:nc]

@@ -128,16 +128,6 @@ def omega_eb_b(ref, earth) -> np.ndarray:
     return ref.omega_nb_b + np.einsum("kji,kj->ki", ref.C_nb, w_en)
 
 
-def skew_stack(a: np.ndarray) -> np.ndarray:
-    """[a x] of a stack of vectors (T, 3) -> (T, 3, 3)."""
-    a = np.asarray(a, float)
-    S = np.zeros(a.shape[:-1] + (3, 3))
-    S[..., 0, 1], S[..., 0, 2] = -a[..., 2], a[..., 1]
-    S[..., 1, 0], S[..., 1, 2] = a[..., 2], -a[..., 0]
-    S[..., 2, 0], S[..., 2, 1] = -a[..., 1], a[..., 0]
-    return S
-
-
 #: Longest lever arm accepted (m): beyond it the small-angle coupling of the attitude error
 #: with the arm (metres per milliradian) is no longer an installation's.
 MAX_LEVER_ARM_M = 100.0

@@ -33,6 +33,7 @@ free inertial.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import os
 from dataclasses import dataclass
@@ -206,10 +207,7 @@ def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes, *, recorder=None) -> l
     ref0 = path.evaluate(np.array([0.0]))
     state = initial_state(ref0, st.sources, values)
     if q_vb is not None:
-        from covana.nav.state import NavState
-
-        state = NavState(lat_rad=state.lat_rad, lon_rad=state.lon_rad, h_m=state.h_m, v_n=state.v_n,
-                         q_nb=frames.quat_multiply(state.q_nb, q_vb), a_c=state.a_c)
+        state = dataclasses.replace(state, q_nb=frames.quat_multiply(state.q_nb, q_vb))
     # the truth's values in the filter's parameter order
     by_label = {p.label: i for i, p in enumerate(st.sources.parameters)}
     values_iz = np.zeros((B, design.n_params))
@@ -251,11 +249,8 @@ def run_aided_chunks(ac: AidedCampaign, seed_seqs, sizes, *, recorder=None) -> l
         """The navigation errors, the attitude's against the IMU's true attitude C_nv C_vb."""
         if q_vb is None:
             return _errors_now(state, path, t)
-        from covana.nav.state import NavState
-
-        rel = NavState(lat_rad=state.lat_rad, lon_rad=state.lon_rad, h_m=state.h_m, v_n=state.v_n,
-                       q_nb=frames.quat_multiply(state.q_nb, frames.quat_conjugate(q_vb)), a_c=state.a_c)
-        return _errors_now(rel, path, t)
+        q_nb = frames.quat_multiply(state.q_nb, frames.quat_conjugate(q_vb))
+        return _errors_now(dataclasses.replace(state, q_nb=q_nb), path, t)
 
     def at(k, state):
         t = k * dt

@@ -134,7 +134,8 @@ def residual(m, state, ref, e_nav, inst: Installed, earth) -> np.ndarray:
     C_c = state.C_nb
     lat_t = np.broadcast_to(ref.lat_rad, (len(C_c),))
     if m.TYPE in ("gnss_position", "position_fix"):
-        return e_nav[:, 0:3] + (np.einsum("nij,nj->ni", C_c, inst.l_used) - np.einsum("nij,nj->ni", C_true, inst.l_true))
+        return e_nav[:, 0:3] + (np.einsum("nij,nj->ni", C_c, inst.l_used)
+                                - np.einsum("nij,nj->ni", C_true, inst.l_true))
     if m.TYPE == "gnss_velocity":
         return e_nav[:, 3:6] + (_rate_terms(C_c, state.lat_rad, w_ib, inst.l_used, earth)
                                 - _rate_terms(C_true, lat_t, w_ib, inst.l_true, earth))

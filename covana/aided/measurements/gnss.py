@@ -25,8 +25,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from covana.aided.installation import omega_eb_b, skew_stack
+from covana.aided.installation import omega_eb_b
 from covana.aided.measurements.base import Measurement, nav_rows
+from covana.nav.frames import skew
 
 
 class GnssPosition(Measurement):
@@ -42,7 +43,7 @@ class GnssPosition(Measurement):
     def H(self, ref, n_states, *, earth):
         H = nav_rows(ref, n_states, (0, 1, 2), earth=earth)
         if self.lever_arm is not None:
-            H[:, :, 0:3] += skew_stack(ref.C_nb @ self.lever_arm_b)
+            H[:, :, 0:3] += skew(ref.C_nb @ self.lever_arm_b)
         return H
 
     def install_H(self, ref, *, earth):
@@ -68,13 +69,13 @@ class GnssVelocity(Measurement):
             w_ib_b = omega_eb_b(ref, earth) + np.einsum("kji,kj->ki", ref.C_nb, earth.omega_ie_n(ref.lat_rad))
             lever_n = ref.C_nb @ l_b
             rot_n = np.einsum("kij,kj->ki", ref.C_nb, np.cross(w_ib_b, l_b))
-            H[:, :, 0:3] += skew_stack(rot_n) - skew_stack(earth.omega_ie_n(ref.lat_rad)) @ skew_stack(lever_n)
+            H[:, :, 0:3] += skew(rot_n) - skew(earth.omega_ie_n(ref.lat_rad)) @ skew(lever_n)
         return H
 
     def install_H(self, ref, *, earth):
         if self.lever_arm_sigma is None:
             return {}
-        return {"lever_arm": -np.asarray(ref.C_nb, float) @ skew_stack(omega_eb_b(ref, earth))}
+        return {"lever_arm": -np.asarray(ref.C_nb, float) @ skew(omega_eb_b(ref, earth))}
 
 
 class PositionFix(Measurement):

@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from covana.aided.installation import omega_eb_b, skew_stack
+from covana.aided.installation import omega_eb_b
+from covana.nav.frames import skew
 
 
 def body_velocity(ref, l_b, *, earth) -> np.ndarray:
@@ -34,9 +35,9 @@ def velocity_rows(ref, n_states: int, l_b, rows, *, earth) -> np.ndarray:
     C_bn = np.swapaxes(ref.C_nb, 1, 2)
     H = np.zeros((len(ref.time_s), 3, n_states))
     H[:, :, 3:6] = C_bn
-    phi = -C_bn @ skew_stack(ref.v_n)
+    phi = -C_bn @ skew(ref.v_n)
     if np.any(l_b):
-        phi -= skew_stack(np.broadcast_to(l_b, (len(ref.time_s), 3))) @ C_bn @ skew_stack(
+        phi -= skew(np.broadcast_to(l_b, (len(ref.time_s), 3))) @ C_bn @ skew(
             earth.omega_ie_n(ref.lat_rad))
     H[:, :, 0:3] = phi
     return H[:, list(rows)]
@@ -44,9 +45,9 @@ def velocity_rows(ref, n_states: int, l_b, rows, *, earth) -> np.ndarray:
 
 def install_rows(ref, l_b, rows, *, earth, lever_arm: bool) -> dict:
     """du's sensitivity to the lever arm's error and to the mounting, rows ``rows``."""
-    out = {"mount_misalignment": -skew_stack(body_velocity(ref, l_b, earth=earth))[:, list(rows)]}
+    out = {"mount_misalignment": -skew(body_velocity(ref, l_b, earth=earth))[:, list(rows)]}
     if lever_arm:
-        out["lever_arm"] = -skew_stack(omega_eb_b(ref, earth))[:, list(rows)]
+        out["lever_arm"] = -skew(omega_eb_b(ref, earth))[:, list(rows)]
     return out
 
 
