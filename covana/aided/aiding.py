@@ -212,7 +212,7 @@ def _check_keys(d: dict, valid, where: str) -> None:
             raise CovanaValueError(f"{where}{k}: unknown key; valid keys: {', '.join(valid)}")
 
 
-def _in_range(value, rng: KeyRange, name: str, what: str = "") -> float:
+def in_range(value, rng: KeyRange, name: str, what: str = "") -> float:
     """``value`` (a number in ``rng.unit`` or a string with its own unit) in SI, refused
     unless > 0 and within ``rng`` (the message: the key, the range, what sets it, the value)."""
     x = to_si(value, rng.unit, name=name)
@@ -236,7 +236,7 @@ def _sigma(value, kind: str, dim: int, name: str, rng: KeyRange | None = None) -
         raise CovanaValueError(f"{name}: expected a scalar or {dim} values, found {len(items)}")
     what = kind if rng is None else ""  # a type's sigma range names the type; a key's range speaks for itself
     rng = SIGMA_RANGES[kind] if rng is None else rng
-    out = np.array([_in_range(v, rng, f"{name}" if len(items) == 1 else f"{name}[{i}]", what)
+    out = np.array([in_range(v, rng, f"{name}" if len(items) == 1 else f"{name}[{i}]", what)
                     for i, v in enumerate(items)])
     return np.broadcast_to(out, (dim,)).copy()
 
@@ -318,7 +318,7 @@ def _measurement(d, i: int, source: str, label: str):
         if not cls.CORRELATED:
             raise CovanaValueError(f"{where}tau: a {kind} error is white here; a correlated error (tau) is "
                                    f"allowed for {', '.join(t for t, c in TYPES.items() if c.CORRELATED)}")
-        tau = _in_range(d["tau"], KEY_RANGES["tau"], f"{where}tau")
+        tau = in_range(d["tau"], KEY_RANGES["tau"], f"{where}tau")
     if kind == "position_fix":
         if "rate" in d:
             raise CovanaValueError(f"{where}rate: a position_fix is made at listed times; give times = [...] (s)")
@@ -339,15 +339,15 @@ def _measurement(d, i: int, source: str, label: str):
             raise CovanaValueError(f"{where}times: only a position_fix takes listed times; give rate = \"1 Hz\"")
         if "rate" not in d:
             raise CovanaValueError(f"{where}rate: missing (the measurement rate, e.g. \"1 Hz\")")
-        rate = _in_range(d["rate"], KEY_RANGES["rate"], f"{where}rate")
+        rate = in_range(d["rate"], KEY_RANGES["rate"], f"{where}rate")
         schedule = Schedule(rate_hz=rate,
                             during=_intervals(d["during"], f"{where}during") if "during" in d else None,
                             outages=_intervals(d["outages"], f"{where}outages") if "outages" in d else ())
     install = {}
     for key in ("lever_arm", "lever_arm_sigma"):
         if key in d and not cls.LEVER_ARM:
-            raise CovanaValueError(f"{where}{key}: {'an' if kind[0] in 'aeiou' or kind == 'nhc' else 'a'} {kind} has no lever arm; "
-                                   f"lever arms are for "
+            article = "an" if kind[0] in "aeiou" or kind == "nhc" else "a"
+            raise CovanaValueError(f"{where}{key}: {article} {kind} has no lever arm; lever arms are for "
                                    f"{', '.join(t for t, c in TYPES.items() if c.LEVER_ARM)}")
     if "lever_arm" in d:
         install["lever_arm"] = _lever_arm(d["lever_arm"], f"{where}lever_arm")
@@ -361,7 +361,7 @@ def _measurement(d, i: int, source: str, label: str):
         raise CovanaValueError(f"{where}scale_factor_tau: a Gauss-Markov odometer scale factor is not modelled yet; "
                                f"give scale_factor alone (a random constant)")
     if "scale_factor" in d:
-        install["scale_factor_sigma"] = _in_range(d["scale_factor"], KEY_RANGES["scale_factor"],
+        install["scale_factor_sigma"] = in_range(d["scale_factor"], KEY_RANGES["scale_factor"],
                                                   f"{where}scale_factor")
     return cls(label=label, sigma=sigma, sigma_assumed=assumed, schedule=schedule, tau_s=tau,
                where=f"{source}: measurement[{i}] ({kind})", **install)

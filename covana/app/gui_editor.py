@@ -202,7 +202,7 @@ def is_edited(edited, model) -> bool:
     return not (edited is model or edited.replace(name=model.name) == model)
 
 
-def _reset(st, boxes):
+def reset_boxes(st, boxes):
     """Put every box back to its start value through the session state, which Streamlit also
     sends to the browser (deleting the state would leave the browser showing, and later sending
     back, the edited value)."""
@@ -220,7 +220,7 @@ def editor(st, model, base: str | None = None):
              "once (budget, histories, trade). Download the edited sensor for `--imu`.")
     terms = editable_terms(model)
     boxes = [(widget_key(tag, b.key), b.value) for t in terms for b in t.boxes]
-    st.button("reset to the sensor's own values", key=f"editor_reset-{tag}", on_click=_reset, args=(st, boxes))
+    st.button("reset to the sensor's own values", key=f"editor_reset-{tag}", on_click=reset_boxes, args=(st, boxes))
     values = {}
     for section, heading in GROUPS:
         with st.expander(heading, expanded=section == "gyro"):

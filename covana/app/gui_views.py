@@ -224,11 +224,12 @@ def fig_installation(analysis, *, title: str = ""):
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
+    from covana.report.aided_figures import outage_spans
+
     states = installation_states(analysis)
     true, design = analysis.sigma(), analysis.design_sigma()
     t = true.time_s.to_numpy()
-    outages = sorted({(float(a), float(b), m.label) for m in analysis.aiding.measurements
-                      for a, b in m.schedule.outages})
+    outages = outage_spans(analysis.aiding)  # the study report's spans: (a, b, the aids' labels)
     fig, axes = plt.subplots(max(1, len(states)), 1, figsize=(10, 2.6 * max(1, len(states)) + 0.6), sharex=True,
                              squeeze=False, layout="constrained")
     for ax, (term, qs, unit, considered) in zip(axes[:, 0], states):
@@ -246,7 +247,7 @@ def fig_installation(analysis, *, title: str = ""):
         handles, labels = ax.get_legend_handles_labels()
         if outages:
             handles.append(Patch(color="0.9"))
-            labels.append(", ".join(sorted({lb for _, _, lb in outages})) + " outage")
+            labels.append(", ".join(sorted({lb for _, _, names in outages for lb in names})) + " outage")
         ax.legend(handles, labels, fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
     if not states:
         axes[0, 0].text(0.5, 0.5, "the filter carries no installation state", ha="center", va="center",
@@ -362,7 +363,7 @@ def installation_panel(st, case, analysis, run, terms):
     """The Installation tab: the lever-arm, scale-factor and mounting states' 1-sigma at the
     last output time (:func:`installation_table`, from the page's ``analysis``) and over time
     (:func:`fig_installation`, from ``run(case)``: the page's cached aided history); ``terms``:
-    the aiding's installation terms (`covana.app.gui.installation_inputs`), ``run`` None:
+    the aiding's installation terms (`covana.app.gui_installation.installation_inputs`), ``run`` None:
     free inertial."""
     from covana.app.gui import case_aiding, formatted
 

@@ -114,6 +114,12 @@ def _outage_spans(outages):
     return [(a, b, names) for (a, b), names in sorted(spans.items())]
 
 
+def outage_spans(aiding):
+    """(a, b, labels) of each distinct outage span of ``aiding``'s measurements, in time order
+    (:func:`_outage_spans` of :func:`_outages`)."""
+    return _outage_spans(_outages(aiding))
+
+
 def _stack_labels(fig, labels, gap_px: float = 4.0) -> None:
     """Put each outage label (annotations above the top axes) in the lowest row where it clears
     the labels already there by ``gap_px``, their extents measured on the laid-out figure
